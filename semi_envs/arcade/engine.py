@@ -53,6 +53,18 @@ numpy calls: at ``B = 1`` each call costs one to a few microseconds, and that se
 speed; guard rare branches with ``if np.count_nonzero(mask):`` (several times cheaper than
 ``mask.any()`` on small arrays), and move entities with table lookups rather than ``np.stack``.
 
+Single-env speed: scalar twins
+------------------------------
+A numpy call on a 1-element array costs about a microsecond; the same arithmetic on Python
+scalars costs a tenth of that. So a game may also implement :meth:`ArcadeGame.update_one` (and
+:meth:`ArcadeGame.draw_one`): the same rules as ``update`` (``draw``) for the single game, written
+with Python scalars over element 0 of the same state arrays, using :meth:`ArcadeGame.emit_one`,
+:meth:`ArcadeGame.rand_one` and :func:`~semi_envs.arcade.raster.blit_one`. The single env calls the
+twins; the vector env calls the batched hooks. A twin must change every state array exactly as
+the batched hook does: ``tests/test_arcade_twins.py`` steps both side by side and compares all
+state, the audio and the frame after every step (gymnasium's ``CartPoleEnv`` and
+``CartPoleVectorEnv`` are the same pattern). Games without twins fall back to the batched hooks.
+
 Timing, audio and image
 -----------------------
 * One step lasts :data:`STEP_SECONDS` = 64 ms (15.625 steps per second of game time). Its audio
@@ -116,6 +128,10 @@ _TO_UNIT = 2.0**-53
 _GAMMA_STEPS: dict[int, np.ndarray] = {}
 _BLOCK = 1024  # numbers the single env draws ahead per stream block (a refill costs about as much for 64)
 _REWIND = np.arange(_BLOCK + 1, dtype=np.uint64) * _GAMMA  # stream steps back to unread numbers (wraps)
+# The single game's actions as the read-only (1,) arrays the batched update takes (games must not write them).
+_ACTION_ARRAYS = [np.array([k]) for k in range(64)]
+for _a in _ACTION_ARRAYS:
+    _a.flags.writeable = False
 _ENGINE_OPTIONS = ("size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode")
 
 
@@ -287,6 +303,19 @@ class ArcadeGame:
         """
         raise NotImplementedError
 
+    def update_one(self, action: int) -> None:
+        """Advance the single game (``B = 1``) given a Python int action (override for speed).
+
+        The default runs :meth:`update` on a 1-element array. An override is a scalar twin of
+        ``update`` (see the module docstring): plain Python over element 0 of the state arrays, with
+        exactly the same effect on every array, event count and random stream.
+        """
+        self.update(_ACTION_ARRAYS[action])
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Draw the single game into ``canvas`` ``(1, h, w, 3)`` (override for speed; default :meth:`draw`)."""
+        self.draw(canvas)
+
     def make_palette(self, i: int, rng: np.random.Generator) -> np.ndarray:
         """Draw env ``i``'s ``(n_colors, 3)`` uint8 palette (override to give colours roles)."""
         return random_palette(rng, self.n_colors)
@@ -308,6 +337,18 @@ class ArcadeGame:
         """Post ``event`` for every env: ``happened`` is a ``(B,)`` bool mask or int count (or a scalar)."""
         col = self._count_cols[event]  # a view of self.counts: += updates it in place
         col += happened
+
+    def emit_one(self, event: str, count: int = 1) -> None:
+        """Post ``event`` ``count`` times for the single game (the scalar twin of :meth:`emit`)."""
+        self.counts[0, self.event_index[event]] += count
+
+    def rand_one(self, k: int = 1) -> list[float]:
+        """The single game's next ``k`` uniforms as Python floats: ``rand(k)[0]``, the same stream.
+
+        Call it exactly where the batched code draws for this env (a conditional draw there,
+        ``rand(k, mask)``, is a draw here only when the condition holds).
+        """
+        return self.rand(k)[0].tolist()
 
     def rand(self, k: int = 1, mask: np.ndarray | None = None) -> np.ndarray:
         """``(B, k)`` uniforms in [0, 1), each env's from its own counter-based stream.
@@ -401,13 +442,13 @@ class ArcadeGame:
         self._mix_audio()
         return reward, terminated, truncated
 
-    def step_one(self, actions: np.ndarray) -> tuple[float, bool, bool]:
-        """:meth:`step` for a single game (``B = 1``), returning Python scalars (the same update)."""
+    def step_one(self, action: int) -> tuple[float, bool, bool]:
+        """:meth:`step` for a single game (``B = 1``) through :meth:`update_one`, with Python scalars."""
         self.counts.fill(0)
-        self.terminated.fill(False)
+        self.terminated[0] = False
         before = self.score.item()
-        self.update(actions)
-        self.steps += 1
+        self.update_one(action)
+        self.steps[0] += 1
         reward = float(self.score.item() - before)
         terminated = bool(self.terminated.item()) or self.lives.item() <= 0
         truncated = self.max_steps is not None and not terminated and self.steps.item() >= self.max_steps
@@ -430,7 +471,10 @@ class ArcadeGame:
     def frame(self) -> np.ndarray:
         """Draw and return a new ``(B, h, w, 3)`` uint8 RGB canvas at native resolution."""
         canvas = np.empty((self.num_envs, *self.canvas_shape, 3), np.uint8)
-        self.draw(canvas)
+        if self.num_envs == 1:
+            self.draw_one(canvas)
+        else:
+            self.draw(canvas)
         return canvas
 
     def observe(self) -> dict[str, np.ndarray]:
@@ -542,9 +586,6 @@ class ArcadeEnv(gym.Env):
         self.observation_space = self.game.single_observation_space()
         self.action_space = spaces.Discrete(len(self.game_class.actions))
         self._n_actions = len(self.game_class.actions)
-        self._actions = [np.array([k]) for k in range(self._n_actions)]
-        for arr in self._actions:
-            arr.flags.writeable = False  # games must not change their actions argument
         self._needs_reset = True
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -576,7 +617,7 @@ class ArcadeEnv(gym.Env):
                 + ", ".join(f"{k}={n}" for k, n in enumerate(self.game_class.actions))
             )
         g = self.game
-        reward, terminated, truncated = g.step_one(self._actions[a])
+        reward, terminated, truncated = g.step_one(a)
         obs = g.observe()
         return (
             {"image": obs["image"][0], "audio": obs["audio"][0]},
