@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SOUND_KINDS", "SoundRange", "mix", "mix_event_major", "synthesize"]
+__all__ = ["SOUND_KINDS", "SoundRange", "mix", "mix_event_major", "mix_one", "synthesize"]
 
 SOUND_KINDS = ("tone", "square", "chirp", "noise", "click")
 
@@ -187,7 +187,7 @@ def mix_event_major(counts: np.ndarray, bank: np.ndarray, cap: int = 3, out: np.
     """
     b = counts.shape[0]
     if b == 1 and out is None:
-        return _mix_one(counts, bank, cap)
+        return mix_one(counts[0].tolist(), bank, cap)
     audio = np.zeros((b, bank.shape[2]), np.float32) if out is None else out
     if out is not None:
         audio.fill(0.0)
@@ -216,13 +216,13 @@ def mix_event_major(counts: np.ndarray, bank: np.ndarray, cap: int = 3, out: np.
     return audio
 
 
-def _mix_one(counts: np.ndarray, bank: np.ndarray, cap: int) -> np.ndarray:
-    """:func:`mix_event_major` for one env (``B = 1``), with Python scalars and few numpy calls.
+def mix_one(row: list[int], bank: np.ndarray, cap: int = 3) -> np.ndarray:
+    """:func:`mix_event_major` for one env (``B = 1``): ``row`` is its event counts as Python ints.
 
     The same float32 operations in the same order as the batched path (``0 + w * sound``, then
     ``+=`` each further event's ``w * sound``, then clipping), so the results are bit-identical.
+    Returns ``(1, L)`` float32.
     """
-    row = counts[0].tolist()
     present = [e for e, c in enumerate(row) if c]
     if not present:
         return np.zeros((1, bank.shape[2]), np.float32)

@@ -105,7 +105,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from semi_envs.arcade.audio import SoundRange, mix_event_major, synthesize
+from semi_envs.arcade.audio import SoundRange, mix_event_major, mix_one, synthesize
 from semi_envs.arcade.raster import nearest_index, pack_rgb, random_palette
 
 __all__ = [
@@ -239,6 +239,8 @@ class ArcadeGame:
         for k, snd in enumerate(self._sound_of):
             if snd is not None:
                 first.setdefault(snd, k)
+        # The single game pools in Python: event k's count goes to row _rep[k] (None: silent).
+        self._rep = [None if snd is None else first[snd] for snd in self._sound_of]
         self._pool = None
         if len(first) < sum(snd is not None for snd in self._sound_of):
             self._pool = np.zeros((E, E), np.int64)
@@ -457,11 +459,21 @@ class ArcadeGame:
 
     def _mix_audio(self) -> None:
         """This step's audio (and history) from its event counts; clears :attr:`active`."""
-        self._any_event = bool(np.count_nonzero(self.counts))
-        if self._any_event:
+        if self.num_envs == 1:  # pool and mix with Python scalars (bit-identical to the batched path)
+            row = self.counts[0].tolist()
+            self._any_event = any(row)
+            pooled = [0] * len(row)
+            if self._any_event:
+                for k, c in enumerate(row):
+                    if c and self._rep[k] is not None:
+                        pooled[self._rep[k]] += c
+            self.audio = mix_one(pooled, self._bank_eb, self.sound_cap)
+        elif np.count_nonzero(self.counts):
+            self._any_event = True
             counts = self.counts if self._pool is None else self.counts @ self._pool
             self.audio = mix_event_major(counts, self._bank_eb, self.sound_cap)
         else:
+            self._any_event = False
             self.audio = np.zeros((self.num_envs, self.window), np.float32)
         if self._hist is not None:
             self._hist[:, :-1] = self._hist[:, 1:]
