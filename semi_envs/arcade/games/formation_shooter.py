@@ -24,7 +24,7 @@ import numpy as np
 
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
-from semi_envs.arcade.raster import blit_at, pack_rgb, put_pixels, sprite
+from semi_envs.arcade.raster import blit_at, blit_one, pack_rgb, put_pixels, sprite
 
 __all__ = ["FormationShooterEnv", "FormationShooterGame", "FormationShooterVectorEnv"]
 
@@ -50,6 +50,9 @@ BOMB = sprite("#", "#")
 INVADER_OFFSETS = np.stack([spr.offsets(W) for spr in INVADERS])  # (designs, 10)
 MOVE = np.array([0, 0, 1, -1, 1, -1])
 FIRE = np.array([False, True, False, False, True, True])
+MOVE_ONE, FIRE_ONE = tuple(MOVE.tolist()), tuple(FIRE.tolist())  # the same tables for the scalar twins
+PX_MAX = float(W - 1 - PLAYER_W)  # the cannon's rightmost column, a float as in the batched np.minimum
+_ONE = np.ones(1, bool)  # the mask "env 0" of the single game, for the batched helpers a twin calls
 # Palette roles.
 BG, GROUND, SHIELD, CANNON_C, SHOT_C, BOMB_C, UFO_C, ROW0 = range(8)
 
@@ -66,6 +69,10 @@ class FormationShooterGame(ArcadeGame):
     notches; cannon speed 1.5-2.5 px per step; sound design of every event (march: a low
     square or tone 80-220 Hz; shoot: falling chirp; hit: noise burst; death: long noise or falling
     chirp; ufo: a sustained warbling loop; ufo_hit: rising chirp; shield: a soft click; wave: tone).
+
+    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules on
+    Python scalars, checked step by step against ``update``/``draw`` by ``tests/test_arcade_twins.py``);
+    the vector env runs the batched ``update``/``draw``.
     """
 
     actions = ("NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE")
@@ -378,6 +385,183 @@ class FormationShooterGame(ArcadeGame):
         if np.count_nonzero(self.bomb_on):
             blit_at(canvas, BOMB, self.bomb_y.astype(np.intp) * W + self.bomb_x, self.color(BOMB_C), self.bomb_on)
         blit_at(canvas, CANNON, (PLAYER_Y * W + self.px.astype(np.intp))[:, None], self.color(CANNON_C))
+
+    # ------------------------------------------------------------------ scalar twins (single env)
+    # The same rules as update() and its helpers above, in the same order and with the same names,
+    # on Python scalars read from (and written back to) element 0 of the same state arrays.
+    def update_one(self, action: int) -> None:
+        """Scalar twin of :meth:`update` for the single game (``B = 1``)."""
+        px = self.px.item() + MOVE_ONE[action] * self.pspeed.item()
+        px = 1.0 if px < 1.0 else PX_MAX if px > PX_MAX else px
+        self.px[0] = px
+        # Fire: one shot in flight at a time.
+        shot_on = self.shot_on.item()
+        if FIRE_ONE[action] and not shot_on:
+            self.shot_on[0] = shot_on = True
+            self.shot_y[0] = PLAYER_Y
+            self.shot_x[0] = int(px) + PLAYER_W // 2
+            self.emit_one("shoot")
+        if shot_on:
+            self._move_shot_one()
+        # March: one step every `period` steps; the period shrinks with the invaders left.
+        timer = self.timer.item() - 1
+        self.timer[0] = timer
+        if timer <= 0 and self.lives.item() > 0:  # a lost game's formation stands still
+            self._march_one()
+        u = self.rand_one(3)
+        if self.opts["bombs"]:
+            if u[0] < self.bomb_rate.item():
+                self._drop_bombs_one(u[1])
+            if True in self.bomb_on[0].tolist():
+                self._move_bombs_one()
+        ufo_on = self.ufo_on.item()
+        appear = not ufo_on and u[2] < self.ufo_rate.item()
+        if appear or ufo_on:
+            self._ufo_one(appear)
+        if self.n_alive.item() == 0:
+            self._new_wave(0, self.rngs[0])
+            self.emit_one("wave")
+
+    def _move_shot_one(self) -> None:
+        on = True
+        y = self.shot_y.item() - SHOT_SPEED
+        self.shot_y[0] = y
+        x = self.shot_x.item()
+        # Invaders.
+        ry = y - self.fy.item()
+        if 0 <= ry < self.bottom_off.item():
+            self._shot_vs_invaders_one(ry, x)
+            on = self.shot_on.item()
+        # Shields.
+        sr = y - SHIELD_Y
+        if on and 0 <= sr < SHIELD_H and self.shields[0, sr, x]:
+            self._erode_one(sr, x)
+            on = False
+            self.emit_one("shield")
+        # Bonus ship.
+        if on and self.ufo_on.item():
+            ufo_x = self.ufo_x.item()
+            if UFO_Y - 2 <= y < UFO_Y + 2 and ufo_x <= x < ufo_x + 6:
+                self.score[0] += self.ufo_value.item()
+                self.ufo_on[0] = False
+                on = False
+                self.emit_one("ufo_hit")
+        self.shot_on[0] = on and y >= 1
+
+    def _shot_vs_invaders_one(self, ry: int, x: int) -> None:
+        sy, sx = self.pitch[0].tolist()
+        rx = x - self.fx.item()
+        r, c = ry // sy, rx // sx
+        if rx >= 0 and r < ROWS and c < COLS and ry % sy < AH and rx % sx < AW and self.alive[0, r, c]:
+            self.alive[0, r, c] = False
+            self.n_alive[0] -= 1
+            self.score[0] += self.row_points[0, r].item()
+            self.shot_on[0] = False
+            self.emit_one("hit")
+            self._extents(_ONE)
+            self._formation_pixels = None
+
+    def _erode_one(self, row: int, col: int) -> None:
+        """Scalar twin of :meth:`_erode`: clear shield pixel (row, col) and the one below it."""
+        bg = self.palettes[0, BG]
+        for rr in (row, min(row + 1, SHIELD_H - 1)):
+            self.shields[0, rr, col] = False
+            self.background[0, SHIELD_Y + rr, col] = bg
+
+    def _march_one(self) -> None:
+        fx, fy, fdir = self.fx.item(), self.fy.item(), self.fdir.item()
+        edge = fx + self.left_off.item() <= 1 if fdir < 0 else fx + self.right_off.item() >= W - 1
+        if edge:
+            self.fy[0] = fy = fy + 2
+            self.fdir[0] = -fdir
+        else:
+            self.fx[0] = fx + fdir
+        # The beat quickens: the next march comes after period * (invaders left / invaders at start).
+        n_alive = self.n_alive.item()
+        self.timer[0] = max(1, -(-self.period.item() * n_alive // max(self.n_total.item(), 1)))
+        if n_alive > 0:
+            self.emit_one("march")
+            # Invasion: the lowest invaders reach the shields: the game is lost.
+            if fy + self.bottom_off.item() >= SHIELD_Y:
+                self.lives[0] = 0
+                self.emit_one("death")
+
+    def _drop_bombs_one(self, u: float) -> None:
+        col = min(int(u * COLS), COLS - 1)
+        in_col = self.alive[0, :, col].tolist()
+        if True not in in_col:
+            return
+        bomb_on = self.bomb_on[0].tolist()
+        if False not in bomb_on:
+            return
+        slot = bomb_on.index(False)
+        row = ROWS - 1 - in_col[::-1].index(True)
+        sy, sx = self.pitch[0].tolist()
+        self.bomb_on[0, slot] = True
+        self.bomb_y[0, slot] = self.fy.item() + row * sy + AH
+        self.bomb_x[0, slot] = self.fx.item() + col * sx + AW // 2
+
+    def _move_bombs_one(self) -> None:
+        on = self.bomb_on[0].tolist()
+        speed = self.bomb_speed.item()
+        bomb_y = self.bomb_y[0].tolist()
+        for k in range(N_BOMBS):
+            if on[k]:
+                bomb_y[k] += speed
+                self.bomb_y[0, k] = bomb_y[k]
+        ys = [int(by) + 1 for by in bomb_y]  # the bombs' lower pixels
+        xs = self.bomb_x[0].tolist()
+        # Shields: every bomb is tested before any erodes.
+        hit = [on[k] and 0 <= ys[k] - SHIELD_Y < SHIELD_H and bool(self.shields[0, ys[k] - SHIELD_Y, xs[k]]) for k in range(N_BOMBS)]
+        if True in hit:
+            for k in range(N_BOMBS):
+                if hit[k]:
+                    self._erode_one(ys[k] - SHIELD_Y, xs[k])
+                    on[k] = False
+            self.emit_one("shield")
+        px = int(self.px.item())
+        if any(on[k] and PLAYER_Y <= ys[k] < PLAYER_Y + 3 and px <= xs[k] < px + PLAYER_W for k in range(N_BOMBS)):
+            self.lives[0] -= 1
+            self.emit_one("death")
+            on = [False] * N_BOMBS
+            self.px[0] = float((W - PLAYER_W) // 2)
+            self._draw_static(0)
+        for k in range(N_BOMBS):
+            self.bomb_on[0, k] = on[k] and ys[k] < GROUND_Y
+
+    def _ufo_one(self, appear: bool) -> None:
+        if appear:
+            right = self.rand_one(1)[0] < 0.5
+            self.ufo_dir[0] = 1 if right else -1
+            self.ufo_x[0] = 0 if right else W - 6
+        ufo_x = self.ufo_x.item() + self.ufo_dir.item()  # the ship flies (it is on: it flew or appeared)
+        self.ufo_x[0] = ufo_x
+        on = 0 <= ufo_x <= W - 6
+        self.ufo_on[0] = on
+        if on:
+            self.emit_one("ufo")
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Scalar twin of :meth:`draw` for the single game: the same picture, fewer numpy calls."""
+        canvas[:] = self.background
+        if self._formation_pixels is None:  # an invader fell or a wave began: recompute
+            alive = self.alive.reshape(1, -1)
+            rel = self.rel[..., None] + INVADER_OFFSETS[self.design][:, None, :]
+            self._formation_pixels = (rel[alive].T, np.nonzero(alive)[0], self.row_col[alive])
+        rel_t, _, colors = self._formation_pixels
+        put_pixels(canvas, rel_t + (self.fy.item() * W + self.fx.item()), colors)
+        packed = self.packed[0]
+        if self.ufo_on.item():
+            blit_one(canvas, UFO, UFO_Y * W + self.ufo_x.item(), packed[UFO_C])
+        if self.shot_on.item():
+            blit_one(canvas, SHOT, max(self.shot_y.item(), 0) * W + self.shot_x.item(), packed[SHOT_C])
+        bomb_on = self.bomb_on[0].tolist()
+        if True in bomb_on:
+            bomb_y, bomb_x = self.bomb_y[0].tolist(), self.bomb_x[0].tolist()
+            for k in range(N_BOMBS):
+                if bomb_on[k]:
+                    blit_one(canvas, BOMB, int(bomb_y[k]) * W + bomb_x[k], packed[BOMB_C])
+        blit_one(canvas, CANNON, PLAYER_Y * W + int(self.px.item()), packed[CANNON_C])
 
 
 _DOC_TABLES = """
