@@ -9,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import semi_envs  # noqa: F401
-from semi_envs.arcade.games.maze_chase import FRIGHT, PELLET, PELLET_PIX, PLAYER_C
+from semi_envs.arcade.games.maze_chase import FLOOR, FRIGHT, MANHATTAN, PELLET, PELLET_PIX, PLAYER_C
+from semi_envs.arcade.raster import put_pixels
 
 ENV_ID = "SEMI/MazeChase-AV-v0"
 
@@ -172,3 +173,70 @@ def _assert_vector_matches_singles(env_id: str, n: int = 3, steps: int = 200, se
         pending = term | trunc
         ends += int(pending.sum())
     assert ends >= 1, "the comparison should cross at least one autoreset"
+
+
+def _assert_same_arrays(a, b, where: str) -> None:
+    for key, x in vars(a).items():
+        if isinstance(x, np.ndarray):
+            y = getattr(b, key)
+            assert x.dtype == y.dtype and np.array_equal(x, y), f"{where}: {key} {x} vs {y}"
+
+
+def _few_pellets_left(game) -> None:
+    """Keep only the 3 pellets nearest the player (a power pellet among them): clears come quickly."""
+    pellets = game.pellets[0]
+    cells = np.flatnonzero(pellets)
+    near = cells[np.argsort(MANHATTAN[game.pos[0], cells], kind="stable")[:2]]
+    power = cells[pellets[cells] == 2][:1]
+    keep = np.union1d(near, power)
+    gone = np.setdiff1d(cells, keep)
+    pellets[gone] = 0
+    put_pixels(game.background, (PELLET_PIX[gone][:, None] + np.array([0, 1, 64, 65])).ravel(), game.packed[0, FLOOR])
+    game.left[0] = len(keep)
+    game.fruit_next[0] = len(keep) - 1  # the first pellet eaten brings the fruit
+
+
+def _towards_pellets(game, rng: np.random.Generator) -> int:
+    """Mostly the action that gets nearest to a pellet, sometimes a random one."""
+    cells = np.flatnonzero(game.pellets[0])
+    pos = int(game.pos[0])
+    if rng.random() < 0.25 or not len(cells):
+        return int(rng.integers(5))
+    dist = [MANHATTAN[game.step_table[0, pos, d], cells].min() if game.step_table[0, pos, d] != pos else 999 for d in range(4)]
+    return int(np.argmin(dist)) + 1
+
+
+@pytest.mark.parametrize("n_chasers", [1, 4])
+def test_single_env_scalar_twin_matches_the_batched_update_through_clears_fruit_and_deaths(n_chasers):
+    """The single env's update_one/draw_one change every state array as update/draw do.
+
+    tests/test_arcade_twins.py checks random play; this drives both forms through the rare branches
+    (maze cleared and regenerated, fruit spawned and eaten, chasers eaten, deaths) on purpose.
+    """
+    seen: set[str] = set()
+    for seed in range(3):
+        twin_env, ref_env = (gym.make(ENV_ID, n_chasers=n_chasers).unwrapped for _ in range(2))
+        twin_env.reset(seed=seed)
+        ref_env.reset(seed=seed)
+        twin, ref = twin_env.game, ref_env.game
+        _few_pellets_left(twin)
+        _few_pellets_left(ref)
+        rng = np.random.default_rng(seed)
+        for t in range(300):
+            a = _towards_pellets(twin, rng)
+            r1 = twin.step_one(a)
+            r2 = ref.step(np.array([a]))
+            where = f"seed {seed} step {t} action {a}"
+            assert r1 == (float(r2[0][0]), bool(r2[1][0]), bool(r2[2][0])), where
+            assert np.array_equal(twin.audio, ref.audio), where
+            canvas = np.empty_like(twin.frame())
+            ref.draw(canvas)
+            assert np.array_equal(twin.frame(), canvas), where
+            _assert_same_arrays(twin, ref, where)
+            assert twin.rngs[0].bit_generator.state == ref.rngs[0].bit_generator.state, where
+            seen.update(twin.event_names(0))
+            if r1[1] or r1[2]:
+                twin_env.reset()
+                ref_env.reset()
+    rare = {"pellet", "power", "clear", "fruit_spawn", "death"} | ({"eat_chaser", "fruit"} if n_chasers == 4 else set())
+    assert rare <= seen, f"the drive should reach every branch: {sorted(rare - seen)} missing"

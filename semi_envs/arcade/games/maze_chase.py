@@ -124,6 +124,10 @@ class MazeChaseGame(ArcadeGame):
     reverse except at dead ends. Meeting a chaser (same cell or crossing) loses a life and returns
     everybody to their starts, unless the chaser is frightened: then it is eaten (200 points) and
     goes home.
+
+    The single env runs the scalar twins :meth:`update_one` and :meth:`draw_one` (the same rules in
+    plain Python over element 0 of the state arrays, about 10x cheaper than ``update``/``draw`` on
+    1-element arrays); the vector env runs the batched ``update`` and ``draw``.
     """
 
     actions = ("NOOP", "UP", "RIGHT", "DOWN", "LEFT")
@@ -184,6 +188,9 @@ class MazeChaseGame(ArcadeGame):
         self._envs = np.arange(self.num_envs)
         self._e2 = self._envs[:, None]
         self._pix = np.arange(self.num_envs) * (64 * 64)
+        # The scalar twins' Python-list copies of env 0's move tables (step_table, exit_penalty),
+        # made on demand; every new maze clears them (_new_maze is the only writer of the tables).
+        self._tables_one: tuple[list, list] | None = None
 
     def generate(self, i: int, rng: np.random.Generator) -> None:
         """Draw env ``i``'s level parameters and its first maze."""
@@ -212,6 +219,7 @@ class MazeChaseGame(ArcadeGame):
         no_back = free[:, None, :] & ~REVERSE[None]
         self.exits[i] = np.where(no_back.any(-1, keepdims=True), no_back, free[:, None, :])
         self.exit_penalty[i] = np.where(self.exits[i], 0.0, -1e9)
+        self._tables_one = None
         open_cells = np.flatnonzero(~walls)
         start = open_cells[int(rng.integers(len(open_cells)))]
         self.start[i] = start
@@ -362,6 +370,136 @@ class MazeChaseGame(ArcadeGame):
             for i in np.nonzero(dead)[0]:
                 self._draw_lives(i)
 
+    # ------------------------------------------------------------------ scalar twins (single env)
+    def update_one(self, action: int) -> None:
+        """Scalar twin of :meth:`update` for the single game: the same rules in the same order.
+
+        Plain Python over element 0 of the state arrays. Where ``update`` reads ``pos`` and
+        ``heading`` after a rare helper that restarts the game (a cleared maze, a death), it sees the
+        restarted values through the arrays it aliases; the twin re-reads them from the arrays there.
+        """
+        if self._tables_one is None:
+            self._tables_one = (self.step_table[0].tolist(), self.exit_penalty[0].tolist())
+        step_table, exit_penalty = self._tables_one
+        # Player: turn as soon as the asked way is open, then move on if the way ahead is open.
+        old_pos = self.pos.item()
+        heading = self.turn_table.item(0, old_pos, self.dir.item(), action)
+        pos = step_table[old_pos][heading]
+        self.dir[0] = heading
+        self.pos[0] = pos
+
+        # Pellets.
+        kind = self.pellets.item(0, pos)
+        if kind:
+            self._eat_one(kind, pos)
+            if self._tables_one is None:  # the maze was cleared: new maze, everybody restarted
+                self._tables_one = (self.step_table[0].tolist(), self.exit_penalty[0].tolist())
+                step_table, exit_penalty = self._tables_one
+                pos, heading = self.pos.item(), self.dir.item()
+
+        # Chasers: greedy towards their target with probability greed, else a random open way.
+        G = self.n_chasers
+        u = self.rand_one(6 * G)
+        u_greedy, u_move, u_dir = u[:G], u[G : 2 * G], u[2 * G :]  # u_dir[4 * g + d]
+        old_c = self.cpos[0].tolist()
+        cdir = self.cdir[0].tolist()
+        ahead = _AHEAD[pos][heading]
+        scared = self.fright.item() > 0
+        # Twice the distance, negated while frightened (run away): update's dist2.
+        weight = -2 if scared else 2
+        greed = self.greed[0].tolist()
+        speed = self.cspeed[0].tolist()
+        mode = self.mode[0].tolist()  # target_sel is its one-hot: chase the player, ambush ahead, corner
+        corner = self.corner[0].tolist()
+        release = self.release[0].tolist()
+        cpos = list(old_c)
+        meet = False
+        for g in range(G):
+            cand = step_table[old_c[g]]  # the 4 neighbour cells
+            penalty = exit_penalty[old_c[g]][cdir[g]]
+            target = pos if mode[g] == 0 else ahead if mode[g] == 1 else corner[g]
+            manhattan = _MANHATTAN_L[target]
+            greedy = u_greedy[g] < greed[g]
+            best, cd = 0.0, 0
+            for d in range(4):  # argmax: the first of the highest scores
+                dist2 = weight * manhattan[cand[d]] if greedy else 0
+                score = u_dir[4 * g + d] - dist2 + penalty[d]
+                if d == 0 or score > best:
+                    best, cd = score, d
+            release[g] -= 1
+            if u_move[g] < (0.5 * speed[g] if scared else speed[g]) and release[g] <= 0:
+                cdir[g] = cd
+                cpos[g] = cand[cd]
+            # Collisions: same cell, or player and chaser swapped cells.
+            meet = meet or cpos[g] == pos or (cpos[g] == old_pos and old_c[g] == pos)
+        self.release[0] = release
+        self.cdir[0] = cdir
+        self.cpos[0] = cpos
+        if meet:
+            self._meet_one(cpos, old_c, old_pos, pos, scared)
+        if scared:
+            self.fright[0] -= 1
+
+        # Fruit.
+        fruit_t = self.fruit_t.item()
+        if fruit_t:
+            if fruit_t > 0:
+                fruit_t -= 1
+                self.fruit_t[0] = fruit_t
+            if fruit_t > 0 and self.fruit_pos.item() == self.pos.item():
+                self.score[0] += self.fruit_value.item()
+                self.fruit_t[0] = 0
+                self.emit_one("fruit")
+
+    def _eat_one(self, kind: int, pos: int) -> None:
+        """Scalar twin of :meth:`_eat` (``kind`` 1 pellet, 2 power pellet, at cell ``pos``)."""
+        self.pellets[0, pos] = 0
+        self.left[0] -= 1
+        self.score[0] += _PELLET_POINTS_L[kind]
+        if kind == 1:
+            self.emit_one("pellet")
+        else:
+            self.fright[0] = self.fright_len.item()
+            self.emit_one("power")
+        # Erase the pellet from the static layer.
+        put_pixels(self.background, _SPOT_PIX[pos], self.packed[0, FLOOR])
+        left = self.left.item()
+        if left == self.fruit_next.item() and self.fruit_t.item() == 0:
+            self._spawn_fruit(_ONE)
+        if left == 0:
+            self.score[0] += 500
+            self._new_maze(0, self.rngs[0])
+            self.emit_one("clear")
+
+    def _meet_one(self, cpos: list[int], old_c: list[int], old_pos: int, pos: int, scared: bool) -> None:
+        """Scalar twin of :meth:`_meet`: ``fright`` is per game, so every chaser met is eaten or kills."""
+        met = [g for g, c in enumerate(cpos) if c == pos or (c == old_pos and old_c[g] == pos)]
+        if scared:
+            cstart = self.cstart[0].tolist()
+            for g in met:
+                self.cpos[0, g] = cstart[g]
+            self.score[0] += 200 * len(met)
+            self.emit_one("eat_chaser", len(met))
+        else:
+            self.lives[0] -= 1
+            self.emit_one("death")
+            self._restart(_ONE)
+            self._draw_lives(0)
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Scalar twin of :meth:`draw`: static layer, then fruit, chasers and player."""
+        canvas[:] = self.background
+        packed = self.packed[0]
+        if self.fruit_t.item():
+            put_pixels(canvas, _FRUIT_PIX[self.fruit_pos.item()], packed[FRUIT_C])
+        if self.fright.item():
+            colors = packed[FRIGHT : FRIGHT + 1]
+        else:
+            colors = packed[CHASER0 : CHASER0 + self.n_chasers]
+        # (16, G) pixels: put() cycles the G colours along each row, as blit_at does.
+        put_pixels(canvas, _CHASER_PIX[:, self.cpos[0]], colors)
+        put_pixels(canvas, _PLAYER_PIX[self.pos.item()], packed[PLAYER_C])
+
     def draw(self, canvas: np.ndarray) -> None:
         """Static layer, then fruit, chasers and player."""
         canvas[:] = self.background
@@ -382,6 +520,17 @@ class MazeChaseGame(ArcadeGame):
 
 _SPOT = np.array([0, 1, 64, 65])  # a 2 x 2 block's pixel offsets on the 64-wide canvas
 _PELLET_POINTS = np.array([0, 10, 50], np.int64)  # by pellet kind: none, pellet, power pellet
+# Tables of the scalar twins: Python lists (indexing a list is far cheaper than an array) and
+# each cell's sprite pixels on the 64-wide canvas (one row view per sprite instead of an add).
+_PELLET_POINTS_L = _PELLET_POINTS.tolist()
+_AHEAD = AHEAD.tolist()
+_MANHATTAN_L = MANHATTAN.tolist()
+_SPOT_PIX = PELLET_PIX[:, None] + _SPOT  # (cells, 4): the 2 x 2 pellet spot
+_PLAYER_PIX = CELL_PIX[:, None] + PLAYER.offsets(64)  # (cells, 12)
+_FRUIT_PIX = CELL_PIX[:, None] + FRUIT.offsets(64)
+_CHASER_PIX = CHASER.offsets(64)[:, None] + CELL_PIX  # (16, cells): column c is a chaser at cell c
+_ONE = np.ones(1, bool)  # the single game's env mask for the batched helpers of rare steps
+_ONE.flags.writeable = False
 _DOC_TABLES = """
     ## Observation Space
 
