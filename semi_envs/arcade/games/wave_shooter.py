@@ -20,6 +20,7 @@ Example:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
 from semi_envs.arcade.games._stamp import Stamp, void_palette
-from semi_envs.arcade.raster import sprite
+from semi_envs.arcade.raster import blit_one, put_pixels, sprite
 
 __all__ = ["WaveShooterEnv", "WaveShooterGame", "WaveShooterVectorEnv"]
 
@@ -41,20 +42,30 @@ BAND_TOP, BAND_BOTTOM = 6, 38  # raiders hover in this band
 PLAYER_Y = 48  # cannon rows 48..50
 GROUND_Y = 55  # bombs at or below this row reach the buildings / the ground
 X_MIN, X_MAX = 1, 58  # left column range of 5-wide sprites
+X_MIN_F, X_MAX_F, BAND_BOTTOM_F = float(X_MIN), float(X_MAX), float(BAND_BOTTOM)  # the same, for the scalar twin
 # Palette roles.
 SKY, GROUND, BUILDING, PLAYER, SHOT, ENEMY, BOMB, HUD = range(8)
 
-CANNON = Stamp(sprite("..#..", ".###.", "#####"))
-RAIDERS = (
-    Stamp(sprite("#.#.#", "#####", ".#.#.")),
-    Stamp(sprite(".###.", "#####", "#...#")),
-    Stamp(sprite("##.##", ".###.", "..#..")),
+# Sprite shapes (raster.Sprite: the scalar twin draws them with blit_one / put_pixels) and
+# their stampers (the batched draw).
+CANNON_SHAPE = sprite("..#..", ".###.", "#####")
+RAIDER_SHAPES = (
+    sprite("#.#.#", "#####", ".#.#."),
+    sprite(".###.", "#####", "#...#"),
+    sprite("##.##", ".###.", "..#.."),
 )
-BOMB_SPRITE = Stamp(sprite("#", "#"))
-SHOT_SPRITE = Stamp(sprite("#", "#", "#"))
+BOMB_SHAPE = sprite("#", "#")
+SHOT_SHAPE = sprite("#", "#", "#")
+CANNON = Stamp(CANNON_SHAPE)
+RAIDERS = tuple(Stamp(shape) for shape in RAIDER_SHAPES)
+BOMB_SPRITE = Stamp(BOMB_SHAPE)
+SHOT_SPRITE = Stamp(SHOT_SHAPE)
 
 _MOVE = np.array([0.0, 0.0, 1.0, -1.0, 1.0, -1.0])
 _FIRES = np.array([False, True, False, False, True, True])
+_MOVE_ONE = tuple(_MOVE.tolist())  # the same tables as Python scalars (the scalar twin)
+_FIRES_ONE = tuple(_FIRES.tolist())
+_SLOTS = range(N_ENEMIES)
 
 
 class WaveShooterGame(ArcadeGame):
@@ -68,6 +79,10 @@ class WaveShooterGame(ArcadeGame):
     bomb after 5-30 steps; bomb speed 1.2-2.0 px/step; cannon speed 1.5-2.5 px/step; the first wave. Each wave (drawn while playing from the env's
     own generator) has 3-8 raiders of one of three shapes, an entry order, a direction and a
     drop per bounce of 1-3 px; every wave is 10% faster than the one before.
+
+    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules on
+    Python scalars, checked step by step against :meth:`update` and :meth:`draw` by
+    ``tests/test_arcade_twins.py``); the vector env runs the batched hooks.
     """
 
     actions = ("NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE")
@@ -283,6 +298,149 @@ class WaveShooterGame(ArcadeGame):
                 self._spawn_wave(cleared, self.rand(4 + N_ENEMIES, mask=cleared))
                 self.emit("wave", cleared)
 
+    def update_one(self, action: int) -> None:
+        """Scalar twin of :meth:`update` for the single game: the same rules, in the same order.
+
+        Plain Python over element 0 of the state arrays (a list per row of raider or bomb slots),
+        with the same random draws; a new wave (rare) goes through the batched :meth:`_spawn_wave`.
+        """
+        # Cannon and shot.
+        px = self.px.item() + _MOVE_ONE[action] * self.player_v.item()
+        px = X_MIN_F if px < X_MIN else (X_MAX_F if px > X_MAX else px)
+        self.px[0] = px
+        flying = self.shot.item()
+        shot = flying
+        sx, sy = self.sx.item(), self.sy.item()
+        if _FIRES_ONE[action] and not flying:
+            sx = px + 2
+            sy = float(PLAYER_Y - 3)
+            shot = True
+            self.sx[0] = sx
+            self.emit_one("shot")
+        old_sy = sy
+        if flying:
+            sy = sy - 4.0
+            shot = sy >= 0
+        self.sy[0] = sy
+
+        # Raiders: come down into the band, drift, drop at each bounce.
+        alive = self.alive.tolist()[0]
+        ex, ey = self.ex.tolist()[0], self.ey.tolist()[0]
+        entering = [y < BAND_TOP for y in ey]
+        ey = [y + 1.5 if e and a else y for y, e, a in zip(ey, entering, alive, strict=True)]
+        vx = self.vx.item()
+        nx = [x + vx for x in ex]
+        bounce = any(a and (x < X_MIN or x > X_MAX) for x, a in zip(nx, alive, strict=True))
+        ex = [X_MIN_F if x < X_MIN else (X_MAX_F if x > X_MAX else x) for x in nx]
+        if bounce:
+            self.vx[0] = -vx
+            drop = self.drop.item()
+            ey = [y if e else min(y + drop, BAND_BOTTOM_F) for y, e in zip(ey, entering, strict=True)]
+
+        # Shot against raiders (swept over the rows the shot crossed this step): the first slot hit.
+        if shot:
+            column = math.floor(sx)
+            for j in _SLOTS:
+                if (
+                    alive[j]
+                    and 0 <= column - math.floor(ex[j]) <= 4
+                    and ey[j] + 2 >= sy
+                    and ey[j] <= old_sy + 2
+                ):
+                    alive[j] = False
+                    self.alive[0, j] = False
+                    shot = False
+                    self.score[0] += 10 * (1 + self.kind.item())
+                    self.emit_one("hit")
+                    break
+        self.shot[0] = shot
+        self.ex[0] = ex
+        self.ey[0] = ey
+
+        # Bombs: dropped by settled raiders with a free bomb slot, when the clock is due.
+        bomb = self.bomb.tolist()[0]
+        falling = bomb[:]  # the bombs already in the air (one dropped now moves from the next step)
+        clock = self.bomb_clock.item() - 1.0
+        self.bomb_clock[0] = clock
+        if clock <= 0:
+            self._drop_bomb_one(bomb, alive, entering, ex, ey)
+        death = damaged = False
+        if any(falling):
+            bomb_v = self.bomb_v.item()
+            by = [y + bomb_v if f else y for y, f in zip(self.by.tolist()[0], falling, strict=True)]
+            self.by[0] = by
+            bx = self.bx.tolist()[0]
+            # Bomb against the cannon.
+            pxi = math.floor(px)
+            if any(
+                b and y + 1 >= PLAYER_Y and y <= PLAYER_Y + 2 and pxi <= x <= pxi + 4
+                for b, y, x in zip(bomb, by, bx, strict=True)
+            ):
+                death = True
+                self.lives[0] -= 1
+                bomb = [False] * N_ENEMIES  # a destroyed cannon clears the sky of bombs
+                self.bomb[0] = False
+                self.emit_one("death")
+            # Bombs reaching the buildings or the ground.
+            landed = [b and y + 1 >= GROUND_Y for b, y in zip(bomb, by, strict=True)]
+            if any(landed):
+                damaged = self._land_one(landed, bx)
+        if death or damaged:
+            self._paint_background(0)  # rare: a life lost or a building hit
+
+        # Wave cleared (and the game not over): a bonus per standing storey, then the next wave.
+        if not any(alive) and not self.terminated.item():
+            self.score[0] += 5 * sum(self.hp.tolist()[0])
+            self.wave[0] += 1
+            self._spawn_wave(np.ones(1, bool), self.rand(4 + N_ENEMIES))
+            self.emit_one("wave")
+
+    def _drop_bomb_one(
+        self, bomb: list[bool], alive: list[bool], entering: list[bool], ex: list[float], ey: list[float]
+    ) -> None:
+        """Scalar twin of :meth:`_drop_bombs`: one settled raider with a free slot drops a bomb.
+
+        ``bomb`` (the slots' bomb flags) is updated in place, as is the state.
+        """
+        eligible = [j for j in _SLOTS if alive[j] and not bomb[j] and not entering[j]]
+        n = len(eligible)
+        if not n:
+            return  # nobody can drop yet: the clock stays due
+        u0, u1 = self.rand_one(2)
+        j = eligible[min(int(u0 * n), n - 1)]
+        bomb[j] = True
+        self.bomb[0, j] = True
+        self.bx[0, j] = math.floor(ex[j]) + 2
+        self.by[0, j] = ey[j] + 3
+        # Next drop after a uniform wait with mean 1 / (p_bomb * raiders able to drop).
+        mean = 1.0 / (self.p_bomb.item() * n)
+        self.bomb_clock[0] = 1.0 + 2.0 * mean * u1
+        self.emit_one("bomb")
+
+    def _land_one(self, landed: list[bool], bx: list[float]) -> bool:
+        """Scalar twin of :meth:`_land`: bombs ``landed`` hit the buildings under them; return whether any was."""
+        hp = self.hp.tolist()[0]
+        x0, x1 = self.bld_x0.tolist()[0], self.bld_x1.tolist()[0]
+        standing = sum(hp)
+        damaged = False
+        fallen = 0
+        for k in range(MAX_BUILDINGS):
+            if hp[k] > 0:
+                damage = sum(1 for j in _SLOTS if landed[j] and x0[k] <= bx[j] < x1[k])
+                if damage:
+                    damaged = True
+                    hp[k] = max(hp[k] - damage, 0)
+                    fallen += hp[k] == 0
+        if damaged:
+            self.hp[0] = hp
+            self.emit_one("damage")
+        if fallen:
+            self.emit_one("destroyed", fallen)
+        self.bomb[0] = [b and not down for b, down in zip(self.bomb.tolist()[0], landed, strict=True)]
+        if sum(hp) == 0 and standing > 0:
+            self.terminated[0] = True
+        return damaged
+
     def _drop_bombs(self, ready: np.ndarray, entering: np.ndarray) -> None:
         """In the ``ready`` envs one settled raider with a free bomb slot drops a bomb."""
         eligible = self.alive & ~self.bomb & ~entering & ready[:, None]
@@ -348,6 +506,31 @@ class WaveShooterGame(ArcadeGame):
                 inside=True,
             )
         CANNON(canvas, self._player_y, self.px[:, None], pal[:, PLAYER], inside=True)
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Scalar twin of :meth:`draw` for the single game: the same sprites in the same order."""
+        canvas[:] = self.background
+        w = self.canvas_shape[1]
+        packed = self.packed[0]
+        # Raiders show once fully on screen; positions truncate to ints like the batched Stamp.
+        tops = [
+            int(y) * w + int(x)
+            for y, x, a in zip(self.ey.tolist()[0], self.ex.tolist()[0], self.alive.tolist()[0], strict=True)
+            if a and y >= 0
+        ]
+        if tops:
+            shape = RAIDER_SHAPES[self.kind.item()]
+            put_pixels(canvas, shape.offsets(w) + np.array(tops, np.intp)[:, None], packed[ENEMY])
+        bombs = [
+            int(y) * w + int(x)
+            for y, x, b in zip(self.by.tolist()[0], self.bx.tolist()[0], self.bomb.tolist()[0], strict=True)
+            if b
+        ]
+        if bombs:
+            put_pixels(canvas, BOMB_SHAPE.offsets(w) + np.array(bombs, np.intp)[:, None], packed[BOMB])
+        if self.shot.item():
+            blit_one(canvas, SHOT_SHAPE, int(self.sy.item()) * w + int(self.sx.item()), packed[SHOT])
+        blit_one(canvas, CANNON_SHAPE, PLAYER_Y * w + int(self.px.item()), packed[PLAYER])
 
 
 _DOC_TABLES = """
