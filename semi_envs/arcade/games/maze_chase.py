@@ -126,8 +126,9 @@ class MazeChaseGame(ArcadeGame):
     goes home.
 
     The single env runs the scalar twins :meth:`update_one` and :meth:`draw_one` (the same rules in
-    plain Python over element 0 of the state arrays, about 10x cheaper than ``update``/``draw`` on
-    1-element arrays); the vector env runs the batched ``update`` and ``draw``.
+    plain Python over element 0 of the state arrays; measured on a loaded 2-core machine, a whole
+    single-env step went from about 150 to 70 us); the vector env runs the batched ``update`` and
+    ``draw``.
     """
 
     actions = ("NOOP", "UP", "RIGHT", "DOWN", "LEFT")
