@@ -26,7 +26,7 @@ import numpy as np
 
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
-from semi_envs.arcade.games._stamp import Stamp, void_palette
+from semi_envs.arcade.games._stamp import RGB, Stamp, void_palette
 from semi_envs.arcade.raster import sprite
 
 __all__ = ["LaneShooterEnv", "LaneShooterGame", "LaneShooterVectorEnv", "lane_x"]
@@ -66,6 +66,10 @@ class LaneShooterGame(ArcadeGame):
     appears, the wait for the next is drawn uniform in ``[1, 1 + 2 / (3 r)]`` steps), the first after
     1-10 steps; share of rocks 0.15-0.35; saucers per sector 8-``max_quota``; the starting beam. Enemies' beams, kinds and
     spawn times are drawn while playing from the env's own generator.
+
+    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules in plain
+    Python over element 0 of the state arrays, several times faster at ``B = 1``); the vector env
+    runs the batched :meth:`update` and :meth:`draw`.
     """
 
     actions = ("NOOP", "FIRE", "RIGHT", "LEFT")
@@ -277,6 +281,137 @@ class LaneShooterGame(ArcadeGame):
         ship_x = np.rint(_SHIP_X0 + self.pos * _SHIP_SPREAD)
         SHIP_SPRITE(canvas, self._ship_y, ship_x[:, None], pal[:, SHIP], inside=True)
 
+    # ------------------------------------------------------------------ scalar twins (single env)
+    def update_one(self, action: int) -> None:
+        """Scalar twin of :meth:`update` for the single game: the same rules, in the same order.
+
+        Python floats do float64 arithmetic bit for bit, so every state array ends up exactly as
+        :meth:`update` leaves it (``tests/test_arcade_twins.py`` checks this step by step).
+        """
+        # Hopping: a new hop only from rest; the hum sounds in every step the ship moves.
+        pos = self.pos.item()
+        target = self.target.item()
+        if pos == target:
+            target = _HOP_TO_LIST[int(target)][action]
+            self.target[0] = target
+        delta = target - pos
+        if delta != 0:
+            hop_v = self.hop_v.item()
+            if abs(delta) <= hop_v:
+                pos = target
+            else:
+                pos = pos + hop_v if delta > 0 else pos - hop_v  # pos + sign(delta) * hop_v
+            self.pos[0] = pos
+            self.emit_one("engine")
+        ship_lane = round(pos)  # half to even, like np.rint
+
+        # Shot: one at a time, up the ship's beam.
+        flying = self.shot.item()
+        shot = flying
+        shot_y = self.shot_y.item()
+        if action == FIRE and not flying:
+            self.shot_lane[0] = ship_lane
+            shot_y = float(SHIP_Y - 2)
+            shot = True
+            self.emit_one("shot")
+        old_shot_y = shot_y
+        if flying:
+            shot_y -= 3.0
+            shot = shot_y > HORIZON_Y
+        self.shot_y[0] = shot_y
+        self.shot[0] = shot
+
+        # Enemies come down, faster as they come near; past the ship they are gone, silently.
+        alive = self.alive[0].tolist()
+        if True in alive:
+            ey = self.ey[0].tolist()
+            speed = self.speed.item()
+            for j in range(N_ENEMIES):
+                if alive[j]:
+                    ey[j] = y = ey[j] + speed * (0.6 + _ACCEL * (ey[j] - HORIZON_Y))
+                    alive[j] = y < BOTTOM_Y
+            self.ey[0] = ey
+            self.alive[0] = alive
+            if shot:
+                self._shoot_one(alive, ey, old_shot_y)
+                alive = self.alive[0].tolist()
+            lane = self.lane[0].tolist()
+            for j in range(N_ENEMIES):
+                if alive[j] and ey[j] + 2 >= HIT_Y and lane[j] == ship_lane and ey[j] <= SHIP_Y + 2:
+                    self.lives[0] -= 1
+                    self.alive[0] = alive = [False] * N_ENEMIES
+                    self.shot[0] = False
+                    self.emit_one("death")
+                    self._paint_background(0)
+                    break
+
+        # Spawning into a free slot at the horizon when the spawn clock is due.
+        spawn_clock = self.spawn_clock.item() - 1.0
+        if spawn_clock <= 0 and False in alive:  # every slot taken: the clock stays due
+            u0, u1, u2 = self.rand_one(3)
+            j = alive.index(False)
+            self.lane[0, j] = int(u0 * N_LANES)
+            self.kind[0, j] = int(u1 < self.p_rock.item())
+            self.ey[0, j] = float(HORIZON_Y)
+            self.alive[0, j] = True
+            spawn_clock = 1.0 + 4.0 * u2 / (self.p_spawn.item() * N_ENEMIES)
+        self.spawn_clock[0] = spawn_clock
+
+    def _shoot_one(self, alive: list[bool], ey: list[float], old_shot_y: float) -> None:
+        """Scalar twin of :meth:`_shoot`: the first enemy of the shot's beam in the rows it swept."""
+        shot_lane = self.shot_lane.item()
+        shot_y = self.shot_y.item()
+        lane = self.lane[0].tolist()
+        for j in range(N_ENEMIES):
+            if alive[j] and lane[j] == shot_lane and ey[j] + 2 >= shot_y and ey[j] <= old_shot_y + 1:
+                break
+        else:
+            return
+        self.shot[0] = False
+        sector = self.sector.item()
+        if self.kind[0, j] == ROCK:
+            self.emit_one("block")
+            return  # a rock: the shot bounces off, no kill (so no sector end either)
+        self.alive[0, j] = False
+        self.score[0] += 10 * (1 + sector)
+        kills = self.kills.item() + 1
+        self.kills[0] = kills
+        self.emit_one("hit")
+        if kills >= self.quota.item():
+            self.score[0] += 50 * (1 + sector)
+            self.sector[0] = sector + 1
+            self.kills[0] = 0
+            self.speed[0] = self.speed.item() * 1.1
+            self.alive[0] = False
+            self.emit_one("sector")
+            self._paint_background(0)
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Scalar twin of :meth:`draw`: one ``put`` of precomputed pixel indices per sprite."""
+        canvas[:] = self.background
+        pixels = canvas.view(RGB).reshape(-1)  # one 3-byte element per pixel
+        packed = self.packed[0]
+        alive = self.alive[0].tolist()
+        if True in alive:
+            ey = self.ey[0].tolist()
+            lane = self.lane[0].tolist()
+            kind = self.kind[0].tolist()
+            rocks = []
+            color = packed[SAUCER_C]
+            for j in range(N_ENEMIES):  # saucers first, then rocks over them, as draw() does
+                if alive[j]:
+                    if kind[j] == SAUCER:
+                        pixels.put(_SAUCER_PIX[lane[j]][int(ey[j])], color)
+                    else:
+                        rocks.append(j)
+            if rocks:
+                color = packed[ROCK_C]
+                for j in rocks:
+                    pixels.put(_ROCK_PIX[lane[j]][int(ey[j])], color)
+        if self.shot.item():
+            pixels.put(_SHOT_PIX[self.shot_lane.item()][int(self.shot_y.item())], packed[SHOT])
+        pixels.put(_SHIP_PIX[round(_SHIP_X0 + self.pos.item() * _SHIP_SPREAD)], packed[SHIP])
+
 
 _HOP = np.array([0.0, 0.0, 1.0, -1.0])  # beam change per action
 _HOP_TO = np.minimum(np.maximum(np.arange(N_LANES)[:, None] + _HOP, 0), N_LANES - 1)  # (beam, action) -> beam
@@ -288,6 +423,21 @@ _ENEMY_X = (
 _SHIP_SPREAD = float(lane_x(1.0, SHIP_Y + 1) - lane_x(0.0, SHIP_Y + 1))  # px per beam at the ship
 _SHIP_X0 = float(lane_x(0.0, SHIP_Y + 1)) - 2  # the ship sprite's left column on beam 0
 _SHOT_X = np.round(lane_x(np.arange(N_LANES)[:, None], _ROWS[None, :])).astype(np.intp)
+
+
+def _pixel_table(stamp: Stamp, tops: np.ndarray) -> list:
+    """Nested lists (same shape as ``tops``) of the flat pixel indices of ``stamp`` at each top-left pixel."""
+    offsets = stamp.dy * _W + stamp.dx
+    return [_pixel_table(stamp, t) for t in tops] if tops.ndim else offsets + int(tops)
+
+
+_W = LaneShooterGame.canvas_shape[1]
+_HOP_TO_LIST = _HOP_TO.tolist()  # (beam, action) -> beam, as Python floats
+# Flat pixel indices of each sprite where draw() stamps it (scalar twin): [lane][row] or [column].
+_SAUCER_PIX = _pixel_table(SAUCER_SPRITE, _ROWS[None, :] * _W + _ENEMY_X)
+_ROCK_PIX = _pixel_table(ROCK_SPRITE, _ROWS[None, :] * _W + _ENEMY_X)
+_SHOT_PIX = _pixel_table(SHOT_SPRITE, _ROWS[None, :] * _W + _SHOT_X)
+_SHIP_PIX = _pixel_table(SHIP_SPRITE, SHIP_Y * _W + np.arange(_W - 4))
 
 
 _DOC_TABLES = """
