@@ -7,8 +7,6 @@ state arrays (values and dtypes), event counts, random streams, audio and frames
 
 from __future__ import annotations
 
-from typing import Any
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -50,8 +48,8 @@ def _frame_batched(game: ArcadeGame) -> np.ndarray:
 
 @pytest.mark.parametrize("env_id", ARCADE_IDS)
 @settings(max_examples=4, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), data=st.data())
-def test_scalar_twins_match_the_batched_update_and_draw(env_id: str, seed: int, data: Any) -> None:
+@given(seed=st.integers(0, 2**31 - 1), action_seed=st.integers(0, 2**31 - 1))
+def test_scalar_twins_match_the_batched_update_and_draw(env_id: str, seed: int, action_seed: int) -> None:
     twin_env = gym.make(env_id).unwrapped
     if not _has_twin(twin_env.game):
         pytest.skip(f"{env_id} has no scalar twin: its single env runs the batched hooks")
@@ -60,7 +58,8 @@ def test_scalar_twins_match_the_batched_update_and_draw(env_id: str, seed: int, 
     ref_env.reset(seed=seed)
     tw, ref = twin_env.game, ref_env.game
     n = twin_env.action_space.n
-    actions = data.draw(st.lists(st.integers(0, n - 1), min_size=400, max_size=400), label="actions")
+    # Uniform random play (drawn from a seed, so a failure shrinks fast to a small pair of seeds).
+    actions = np.random.default_rng(action_seed).integers(n, size=400).tolist()
     events_seen: set[str] = set()
     for t, a in enumerate(actions):
         r1, te1, tr1 = tw.step_one(a)
