@@ -103,3 +103,59 @@ def test_options_render_and_audio_history():
 
 def test_vector_env_matches_single_envs_through_autoresets():
     assert_vector_matches_singles(ENV_ID, n_envs=3, steps=250)
+
+
+def _twin_pair(seed: int, **options):
+    """Two games reset alike: ``tw`` steps through the scalar twins, ``ref`` through the batched hooks."""
+    envs = [gym.make(ENV_ID, **options).unwrapped for _ in range(2)]
+    for e in envs:
+        e.reset(seed=seed)
+    return envs, envs[0].game, envs[1].game
+
+
+def _step_both_and_compare(tw, ref, action: int, seen: set[str], where: str) -> None:
+    """One step of both games; then rewards, frames, audio and every state array must be equal."""
+    r1 = tw.step_one(action)
+    r2 = ref.step(np.array([action]))
+    assert r1 == (float(r2[0][0]), bool(r2[1][0]), bool(r2[2][0])), where
+    canvas = np.empty((1, 64, 64, 3), np.uint8)
+    ref.draw(canvas)
+    pairs = [("frame", tw.frame(), canvas), ("audio", tw.audio, ref.audio)]
+    pairs += [(k, x, getattr(ref, k)) for k, x in vars(tw).items() if isinstance(x, np.ndarray)]
+    for key, x, y in pairs:
+        assert x.dtype == y.dtype and np.array_equal(x, y), f"{where}: {key} {x} != {y}"
+    seen.update(tw.event_names(0))
+
+
+def test_scalar_twins_match_batched_through_every_event_and_sector_ends():
+    # Fire-heavy play with small sector quotas reaches every event, sector ends and speed-ups.
+    envs, tw, ref = _twin_pair(3, max_quota=8)
+    rng = np.random.default_rng(3)
+    seen: set[str] = set()
+    for t in range(750):
+        action = int(rng.choice(4, p=[0.1, 0.5, 0.2, 0.2]))
+        _step_both_and_compare(tw, ref, action, seen, f"step {t} action {action}")
+        if tw.lives[0] <= 0:
+            for e in envs:
+                e.reset()
+    assert seen == set(tw.events) and tw.sector[0] >= 2 and tw.speed[0] > 0.35 * 1.1**2
+
+
+def test_scalar_twins_match_batched_in_crowded_skies():
+    # Rare states set up by hand: every slot taken when the spawn clock is due (no draw, the clock
+    # stays due), two enemies in the shot's beam (the lower one is hit), rocks drawn over saucers.
+    envs, tw, ref = _twin_pair(11)
+    for g in (tw, ref):
+        g.pos[:] = g.target[:] = 2.0
+        g.alive[:] = True
+        g.lane[0] = [2, 2, 1, 1, 3, 0]
+        g.kind[0] = [0, 1, 0, 1, 0, 1]
+        g.ey[0] = [30.0, 38.0, 20.0, 20.5, 45.0, 12.0]
+        g.spawn_clock[:] = 0.0
+    seen: set[str] = set()
+    full_and_due = overlapping = 0
+    for t, action in enumerate([1, 0, 0, 0, 2, 0, 0, 1, 0, 0, 0, 3, 1] + [0, 1] * 30):
+        full_and_due += bool(tw.alive.all() and tw.spawn_clock[0] <= 1.0)
+        _step_both_and_compare(tw, ref, action, seen, f"step {t} action {action}")
+        overlapping += bool(tw.alive[0, 2] and tw.alive[0, 3])
+    assert {"shot", "hit", "block"} <= seen and full_and_due >= 3 and overlapping >= 10
