@@ -27,8 +27,8 @@ import numpy as np
 
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
-from semi_envs.arcade.games._stamp import Stamp, void_palette
-from semi_envs.arcade.raster import blit_one, put_pixels, sprite
+from semi_envs.arcade.games._stamp import RGB, Stamp, void_palette
+from semi_envs.arcade.raster import Sprite, sprite
 
 __all__ = ["WaveShooterEnv", "WaveShooterGame", "WaveShooterVectorEnv"]
 
@@ -66,6 +66,17 @@ _FIRES = np.array([False, True, False, False, True, True])
 _MOVE_ONE = tuple(_MOVE.tolist())  # the same tables as Python scalars (the scalar twin)
 _FIRES_ONE = tuple(_FIRES.tolist())
 _SLOTS = range(N_ENEMIES)
+H = W = 64  # canvas rows and columns
+
+
+def _pixel_table(shape: Sprite) -> np.ndarray:
+    """``(H * W, pixels)`` flat canvas indices of ``shape``'s pixels for each top-left position."""
+    return np.arange(H * W, dtype=np.intp)[:, None] + shape.offsets(W)
+
+
+# The scalar twin's sprite pixels: one table row per top-left corner y * W + x (about 1.4 MB in
+# all), so drawing a sprite is a row lookup instead of an add of offsets.
+_PIXELS = {shape: _pixel_table(shape) for shape in (CANNON_SHAPE, *RAIDER_SHAPES, BOMB_SHAPE, SHOT_SHAPE)}
 
 
 class WaveShooterGame(ArcadeGame):
@@ -330,7 +341,7 @@ class WaveShooterGame(ArcadeGame):
         ey = [y + 1.5 if e and a else y for y, e, a in zip(ey, entering, alive, strict=True)]
         vx = self.vx.item()
         nx = [x + vx for x in ex]
-        bounce = any(a and (x < X_MIN or x > X_MAX) for x, a in zip(nx, alive, strict=True))
+        bounce = any([a and (x < X_MIN or x > X_MAX) for x, a in zip(nx, alive, strict=True)])
         ex = [X_MIN_F if x < X_MIN else (X_MAX_F if x > X_MAX else x) for x in nx]
         if bounce:
             self.vx[0] = -vx
@@ -373,8 +384,10 @@ class WaveShooterGame(ArcadeGame):
             # Bomb against the cannon.
             pxi = math.floor(px)
             if any(
-                b and y + 1 >= PLAYER_Y and y <= PLAYER_Y + 2 and pxi <= x <= pxi + 4
-                for b, y, x in zip(bomb, by, bx, strict=True)
+                [
+                    b and y + 1 >= PLAYER_Y and y <= PLAYER_Y + 2 and pxi <= x <= pxi + 4
+                    for b, y, x in zip(bomb, by, bx, strict=True)
+                ]
             ):
                 death = True
                 self.lives[0] -= 1
@@ -508,30 +521,32 @@ class WaveShooterGame(ArcadeGame):
         CANNON(canvas, self._player_y, self.px[:, None], pal[:, PLAYER], inside=True)
 
     def draw_one(self, canvas: np.ndarray) -> None:
-        """Scalar twin of :meth:`draw` for the single game: the same sprites in the same order."""
+        """Scalar twin of :meth:`draw` for the single game: the same sprites in the same order.
+
+        Positions truncate to ints like the batched stamps; each sprite's pixels come from a table
+        (:data:`_PIXELS`) and each kind of sprite is written with one ``put``.
+        """
         canvas[:] = self.background
-        w = self.canvas_shape[1]
-        packed = self.packed[0]
-        # Raiders show once fully on screen; positions truncate to ints like the batched Stamp.
-        tops = [
-            int(y) * w + int(x)
+        pixels = canvas.view(RGB).ravel()  # one 3-byte element per pixel (a view)
+        colors = self.packed  # (1, n_colors) packed palette
+        # Raiders show once fully on screen (they come down from above it).
+        raiders = [
+            int(y) * W + int(x)
             for y, x, a in zip(self.ey.tolist()[0], self.ex.tolist()[0], self.alive.tolist()[0], strict=True)
             if a and y >= 0
         ]
-        if tops:
-            shape = RAIDER_SHAPES[self.kind.item()]
-            put_pixels(canvas, shape.offsets(w) + np.array(tops, np.intp)[:, None], packed[ENEMY])
+        if raiders:
+            pixels.put(_PIXELS[RAIDER_SHAPES[self.kind.item()]].take(raiders, 0), colors[:, ENEMY])
         bombs = [
-            int(y) * w + int(x)
+            int(y) * W + int(x)
             for y, x, b in zip(self.by.tolist()[0], self.bx.tolist()[0], self.bomb.tolist()[0], strict=True)
             if b
         ]
         if bombs:
-            put_pixels(canvas, BOMB_SHAPE.offsets(w) + np.array(bombs, np.intp)[:, None], packed[BOMB])
+            pixels.put(_PIXELS[BOMB_SHAPE].take(bombs, 0), colors[:, BOMB])
         if self.shot.item():
-            blit_one(canvas, SHOT_SHAPE, int(self.sy.item()) * w + int(self.sx.item()), packed[SHOT])
-        blit_one(canvas, CANNON_SHAPE, PLAYER_Y * w + int(self.px.item()), packed[PLAYER])
-
+            pixels.put(_PIXELS[SHOT_SHAPE][int(self.sy.item()) * W + int(self.sx.item())], colors[:, SHOT])
+        pixels.put(_PIXELS[CANNON_SHAPE][PLAYER_Y * W + int(self.px.item())], colors[:, PLAYER])
 
 _DOC_TABLES = """
     ## Observation Space
