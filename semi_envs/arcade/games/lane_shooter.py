@@ -332,10 +332,10 @@ class LaneShooterGame(ArcadeGame):
                     alive[j] = y < BOTTOM_Y
             self.ey[0] = ey
             self.alive[0] = alive
-            if shot:
-                self._shoot_one(alive, ey, old_shot_y)
-                alive = self.alive[0].tolist()
             lane = self.lane[0].tolist()
+            if shot:
+                self._shoot_one(alive, ey, lane, shot_y, old_shot_y)
+                alive = self.alive[0].tolist()
             for j in range(N_ENEMIES):
                 if alive[j] and ey[j] + 2 >= HIT_Y and lane[j] == ship_lane and ey[j] <= SHIP_Y + 2:
                     self.lives[0] -= 1
@@ -357,11 +357,11 @@ class LaneShooterGame(ArcadeGame):
             spawn_clock = 1.0 + 4.0 * u2 / (self.p_spawn.item() * N_ENEMIES)
         self.spawn_clock[0] = spawn_clock
 
-    def _shoot_one(self, alive: list[bool], ey: list[float], old_shot_y: float) -> None:
+    def _shoot_one(
+        self, alive: list[bool], ey: list[float], lane: list[int], shot_y: float, old_shot_y: float
+    ) -> None:
         """Scalar twin of :meth:`_shoot`: the first enemy of the shot's beam in the rows it swept."""
         shot_lane = self.shot_lane.item()
-        shot_y = self.shot_y.item()
-        lane = self.lane[0].tolist()
         for j in range(N_ENEMIES):
             if alive[j] and lane[j] == shot_lane and ey[j] + 2 >= shot_y and ey[j] <= old_shot_y + 1:
                 break
@@ -389,7 +389,7 @@ class LaneShooterGame(ArcadeGame):
     def draw_one(self, canvas: np.ndarray) -> None:
         """Scalar twin of :meth:`draw`: one ``put`` of precomputed pixel indices per sprite."""
         canvas[:] = self.background
-        pixels = canvas.view(RGB).reshape(-1)  # one 3-byte element per pixel
+        pixels = canvas.view(RGB)  # one 3-byte element per pixel; put() takes flat indices
         packed = self.packed[0]
         alive = self.alive[0].tolist()
         if True in alive:
