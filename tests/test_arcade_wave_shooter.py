@@ -101,3 +101,150 @@ def test_bad_options_raise():
         gym.make(ENV_ID, max_buildings=7)
     with pytest.raises(TypeError, match="unknown option"):
         gym.make(ENV_ID, n_raiders=3)
+
+
+# ---------------------------------------------------------------- scalar twins (single env)
+# tests/test_arcade_twins.py checks the twins over random play; these set up the rare branches
+# (wave cleared, last building down, cannon hit, bounce, due clock with nobody to drop) on purpose.
+
+
+def _twin_pair(seed: int = 5):
+    """Two single games reset alike: the first steps through the twins, the second through ``update``."""
+    envs = [gym.make(ENV_ID).unwrapped for _ in range(2)]
+    for env in envs:
+        env.reset(seed=seed)
+    return envs[0].game, envs[1].game
+
+
+def _assert_twin_step(tw, ref, action: int, where: str) -> list[str]:
+    r1 = tw.step_one(action)
+    r2 = ref.step(np.array([action]))
+    assert r1 == (float(r2[0][0]), bool(r2[1][0]), bool(r2[2][0])), where
+    for key, x in vars(tw).items():
+        if isinstance(x, np.ndarray):
+            y = getattr(ref, key)
+            assert x.dtype == y.dtype, f"{where}: {key} dtype"
+            np.testing.assert_array_equal(x, y, err_msg=f"{where}: {key}")
+    assert tw._bptr == ref._bptr, f"{where}: random draws"
+    canvas = np.empty((1, *ref.canvas_shape, 3), np.uint8)
+    ref.draw(canvas)
+    np.testing.assert_array_equal(tw.frame(), canvas, err_msg=f"{where}: frame")
+    return tw.event_names(0)
+
+
+def _quiet(g) -> None:
+    """No bombs for a long while, none in the air, no shot: a scenario sets what it needs."""
+    g.bomb_clock[0] = 1000.0
+    g.bomb[0] = False
+    g.shot[0] = False
+
+
+def _one_raider(g, x: float = 20.0, y: float = 30.0, vx: float = 0.5) -> None:
+    g.alive[0] = False
+    g.alive[0, 0] = True
+    g.ex[0, 0], g.ey[0, 0], g.vx[0] = x, y, vx
+
+
+def _last_raider_shot(g) -> None:
+    _quiet(g)
+    # The shot moves from row 34 to 30: it ends above the raider (rows 35-37) but swept through it.
+    _one_raider(g, y=35.0)
+    g.shot[0], g.sx[0], g.sy[0] = True, 22.0, 34.0
+
+
+def _last_raider_shot_as_last_building_falls(g) -> None:
+    _last_raider_shot(g)
+    g.hp[0] = 0
+    g.hp[0, 0] = 1
+    g.bomb[0, 1], g.bx[0, 1], g.by[0, 1] = True, float(g.bld_x0[0, 0]), ws.GROUND_Y - 1.5
+
+
+def _cannon_hit_while_a_bomb_lands(g) -> None:
+    _quiet(g)
+    _one_raider(g, y=20.0)
+    g.bomb[0, 0], g.bx[0, 0], g.by[0, 0] = True, float(int(g.px[0]) + 2), ws.PLAYER_Y - 1.0
+    g.bomb[0, 1], g.bx[0, 1], g.by[0, 1] = True, float(g.bld_x0[0, 0]), ws.GROUND_Y - 1.5
+
+
+def _two_bombs_on_one_building(g) -> None:
+    _quiet(g)
+    _one_raider(g, y=20.0)
+    g.hp[0, 0] = 2
+    for j in (1, 2):
+        g.bomb[0, j], g.bx[0, j], g.by[0, j] = True, float(g.bld_x0[0, 0] + j), ws.GROUND_Y - 1.5
+
+
+def _bomb_on_a_fallen_building(g) -> None:
+    _quiet(g)
+    _one_raider(g, y=20.0)
+    g.hp[0, 0] = 0
+    g.bomb[0, 1], g.bx[0, 1], g.by[0, 1] = True, float(g.bld_x0[0, 0]), ws.GROUND_Y - 1.5
+
+
+def _bounce_with_one_raider_entering(g) -> None:
+    _quiet(g)
+    _one_raider(g, x=ws.X_MAX - 0.1, y=20.0, vx=0.5)
+    g.alive[0, 1], g.ex[0, 1], g.ey[0, 1] = True, 30.0, 2.0  # still coming down: no drop
+
+
+def _clock_due_but_all_entering(g) -> None:
+    _quiet(g)
+    _one_raider(g, y=-8.0)
+    g.bomb_clock[0] = 0.5
+
+
+SCENARIOS = {
+    "last raider shot: bonus and a new wave": (_last_raider_shot, {"hit", "wave"}, set()),
+    "last building falls: game over, no new wave": (
+        _last_raider_shot_as_last_building_falls, {"hit", "damage", "destroyed"}, {"wave"}),
+    "cannon hit clears the sky: no damage": (_cannon_hit_while_a_bomb_lands, {"death"}, {"damage"}),
+    "two bombs fell one building": (_two_bombs_on_one_building, {"damage", "destroyed"}, {"death"}),
+    "a fallen building takes no damage": (_bomb_on_a_fallen_building, set(), {"damage", "destroyed"}),
+    "bounce drops only settled raiders": (_bounce_with_one_raider_entering, set(), {"bomb"}),
+    "clock due, nobody can drop": (_clock_due_but_all_entering, set(), {"bomb"}),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_scalar_twin_matches_update_in_rare_branches(name):
+    setup, must, must_not = SCENARIOS[name]
+    tw, ref = _twin_pair()
+    setup(tw)
+    setup(ref)
+    before = {"lives": int(tw.lives[0]), "hp": tw.hp[0].copy(), "ey": tw.ey[0].copy(), "bptr": tw._bptr,
+              "kind": int(tw.kind[0])}  # fmt: skip
+    events = set(_assert_twin_step(tw, ref, ws.NOOP, f"{name}, step 0"))
+    assert must <= events and not must_not & events, (name, events)
+    if setup is _last_raider_shot:
+        assert tw.wave[0] == 1 and tw.alive[0].sum() >= 3
+        assert tw.score[0] == 10 * (1 + before["kind"]) + 5 * before["hp"].sum()  # the hit, then the bonus
+    elif setup is _last_raider_shot_as_last_building_falls:
+        assert tw.terminated[0] and tw.wave[0] == 0 and not tw.alive[0].any()
+    elif setup is _cannon_hit_while_a_bomb_lands:
+        assert tw.lives[0] == before["lives"] - 1 and not tw.bomb[0].any()
+        np.testing.assert_array_equal(tw.hp[0], before["hp"])
+    elif setup is _two_bombs_on_one_building:
+        assert tw.hp[0, 0] == 0 and tw.counts[0, tw.event_index["destroyed"]] == 1 and not tw.terminated[0]
+    elif setup is _bomb_on_a_fallen_building:
+        np.testing.assert_array_equal(tw.hp[0], before["hp"])
+        assert not tw.bomb[0].any()  # the bomb hit the ground
+    elif setup is _bounce_with_one_raider_entering:
+        assert tw.vx[0] == -0.5
+        assert tw.ey[0, 0] == min(before["ey"][0] + tw.drop[0], ws.BAND_BOTTOM) and tw.ey[0, 1] == 3.5
+    else:
+        assert tw.bomb_clock[0] == -0.5 and tw._bptr == before["bptr"]  # no number drawn
+    for t in range(1, 40):  # ... and they stay in step afterwards
+        _assert_twin_step(tw, ref, (ws.FIRE, ws.RIGHT, ws.LEFTFIRE, ws.NOOP)[t % 4], f"{name}, step {t}")
+        if tw.terminated[0] or tw.lives[0] <= 0:
+            break
+
+
+def test_scalar_twin_matches_update_over_long_fire_heavy_play():
+    """Fire-heavy play clears waves and loses lives: twin and batched update agree all the way."""
+    tw, ref = _twin_pair(seed=11)
+    rng = np.random.default_rng(11)
+    seen: set[str] = set()
+    for t in range(500):
+        action = int(rng.choice([1, 4, 5, 2, 3, 0], p=[0.4, 0.2, 0.2, 0.08, 0.08, 0.04]))
+        seen.update(_assert_twin_step(tw, ref, action, f"step {t}"))
+    assert {"shot", "hit", "bomb", "wave"} <= seen, seen
