@@ -8,6 +8,7 @@ import pytest
 from _arcade_games_helpers import assert_vector_matches_singles, sounding
 
 import semi_envs  # noqa: F401  (registers the ids)
+from semi_envs.arcade.games.lane_shooter import BOTTOM_Y
 
 ENV_ID = "SEMI/LaneShooter-AV-v0"
 
@@ -106,7 +107,7 @@ def test_vector_env_matches_single_envs_through_autoresets():
 
 
 def _twin_pair(seed: int, **options):
-    """Two games reset alike: ``tw`` steps through the scalar twins, ``ref`` through the batched hooks."""
+    """Two games reset alike: ``tw`` steps through the scalar twins, ``ref`` the batched hooks."""
     envs = [gym.make(ENV_ID, **options).unwrapped for _ in range(2)]
     for e in envs:
         e.reset(seed=seed)
@@ -159,3 +160,24 @@ def test_scalar_twins_match_batched_in_crowded_skies():
         _step_both_and_compare(tw, ref, action, seen, f"step {t} action {action}")
         overlapping += bool(tw.alive[0, 2] and tw.alive[0, 3])
     assert {"shot", "hit", "block"} <= seen and full_and_due >= 3 and overlapping >= 10
+
+
+def test_draws_after_many_sectors_when_enemies_fall_far_past_the_bottom():
+    # After many sectors' speed-ups an enemy leaves the screen many rows past the bottom in one
+    # step; both draws must still work (they used to index a row table out of bounds) and agree.
+    envs, tw, ref = _twin_pair(2)
+    for g in (tw, ref):
+        g.speed[:] = 0.6 * 1.1**30
+        g.alive[0] = [True, False, True, False, False, False]
+        g.lane[0] = [0, 1, 4, 2, 3, 0]
+        g.ey[0] = [58.0, 0.0, 40.0, 0.0, 0.0, 0.0]
+        g.pos[:] = g.target[:] = 2.0
+    seen: set[str] = set()
+    for t in range(3):
+        _step_both_and_compare(tw, ref, 0, seen, f"step {t}")
+    assert tw.ey[0, 0] > BOTTOM_Y + 8 and not tw.alive[0, 0]
+    vec = gym.make_vec(ENV_ID, num_envs=2)
+    vec.reset(seed=0)
+    vec.unwrapped.game.ey[:] = 500.0  # dead enemies far down
+    obs, *_ = vec.step(np.zeros(2, np.int64))
+    assert obs["image"].shape == (2, 64, 64, 3)

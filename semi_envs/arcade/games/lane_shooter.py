@@ -261,7 +261,9 @@ class LaneShooterGame(ArcadeGame):
         canvas[:] = self.background
         pal = self._vpal  # 3-byte colours
         if np.count_nonzero(self.alive):
-            ey = self.ey.astype(np.intp)
+            # Dead enemies keep the row they fell past the bottom at: far down after many sectors'
+            # speed-ups, so clip it into the tables (only the alive ones are drawn).
+            ey = np.minimum(self.ey, BOTTOM_Y).astype(np.intp)
             ex = _ENEMY_X[self.lane, ey]
             saucers = self.alive & (self.kind == SAUCER)
             SAUCER_SPRITE(canvas, ey, ex, pal[:, SAUCER_C], alive=saucers, inside=True)
@@ -360,10 +362,11 @@ class LaneShooterGame(ArcadeGame):
     def _shoot_one(
         self, alive: list[bool], ey: list[float], lane: list[int], shot_y: float, old_shot_y: float
     ) -> None:
-        """Scalar twin of :meth:`_shoot`: the first enemy of the shot's beam in the rows it swept."""
+        """Scalar twin of :meth:`_shoot`: the first enemy in the shot's beam and swept rows."""
         shot_lane = self.shot_lane.item()
         for j in range(N_ENEMIES):
-            if alive[j] and lane[j] == shot_lane and ey[j] + 2 >= shot_y and ey[j] <= old_shot_y + 1:
+            in_rows = ey[j] + 2 >= shot_y and ey[j] <= old_shot_y + 1
+            if alive[j] and lane[j] == shot_lane and in_rows:
                 break
         else:
             return
@@ -426,7 +429,7 @@ _SHOT_X = np.round(lane_x(np.arange(N_LANES)[:, None], _ROWS[None, :])).astype(n
 
 
 def _pixel_table(stamp: Stamp, tops: np.ndarray) -> list:
-    """Nested lists (same shape as ``tops``) of the flat pixel indices of ``stamp`` at each top-left pixel."""
+    """Nested lists shaped like ``tops``: the flat pixel indices of ``stamp`` at each top-left pixel."""
     offsets = stamp.dy * _W + stamp.dx
     return [_pixel_table(stamp, t) for t in tops] if tops.ndim else offsets + int(tops)
 
