@@ -241,10 +241,11 @@ def test_scalar_twin_matches_update_in_rare_branches(name):
 
 def test_scalar_twin_matches_update_over_long_fire_heavy_play():
     """Fire-heavy play clears waves and loses lives: twin and batched update agree all the way."""
-    tw, ref = _twin_pair(seed=11)
-    rng = np.random.default_rng(11)
+    tw, ref = _twin_pair(seed=1)
+    rng = np.random.default_rng(1)
     seen: set[str] = set()
-    for t in range(500):
+    for t in range(360):
         action = int(rng.choice([1, 4, 5, 2, 3, 0], p=[0.4, 0.2, 0.2, 0.08, 0.08, 0.04]))
         seen.update(_assert_twin_step(tw, ref, action, f"step {t}"))
-    assert {"shot", "hit", "bomb", "wave"} <= seen, seen
+        assert not (tw.terminated[0] or tw.lives[0] <= 0), "the play should last the whole test"
+    assert {"shot", "hit", "bomb", "damage", "destroyed", "wave"} <= seen, seen
