@@ -46,7 +46,7 @@ X_MIN_F, X_MAX_F, BAND_BOTTOM_F = float(X_MIN), float(X_MAX), float(BAND_BOTTOM)
 # Palette roles.
 SKY, GROUND, BUILDING, PLAYER, SHOT, ENEMY, BOMB, HUD = range(8)
 
-# Sprite shapes (raster.Sprite: the scalar twin draws them with blit_one / put_pixels) and
+# Sprite shapes (raster.Sprite: the scalar twin draws them through the pixel tables below) and
 # their stampers (the batched draw).
 CANNON_SHAPE = sprite("..#..", ".###.", "#####")
 RAIDER_SHAPES = (
@@ -66,7 +66,7 @@ _FIRES = np.array([False, True, False, False, True, True])
 _MOVE_ONE = tuple(_MOVE.tolist())  # the same tables as Python scalars (the scalar twin)
 _FIRES_ONE = tuple(_FIRES.tolist())
 _SLOTS = range(N_ENEMIES)
-H = W = 64  # canvas rows and columns
+H = W = 64  # canvas rows and columns (the default canvas_shape the layout is drawn for)
 
 
 def _pixel_table(shape: Sprite) -> np.ndarray:
