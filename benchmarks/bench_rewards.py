@@ -15,7 +15,12 @@ cache and flatter them).
   - ``rollout``: like rllte, once per rollout: ``score`` all ``n_steps * n_envs`` transitions in one
     call per term, one ``observe`` (which trains as the schedule says: 4 minibatches of 256 for
     1,024 transitions), then the per-env reward normalizers step by step (what a CleanRL-style
-    loop that scores its rollout buffer does).
+    loop that scores its rollout buffer does);
+  - ``fused``: like rllte's ``compute(samples, sync=True)``, one call per rollout that scores and
+    trains: ``score_and_observe`` with ``train_on="new"`` (one shuffled epoch over the rollout in
+    minibatches of 256, rllte's schedule), where each transition's reward comes from the training
+    forward pass of its minibatch, before that minibatch's gradient step (see
+    :mod:`semi_reward.base`), then the per-env reward normalizers.
 * **rllte-core 1.0.1** (``rllte.xplore.reward`` RND, ICM, Disagreement): per step ``watch`` (the
   API's per-step hook), then one ``compute(samples)`` per rollout on tensors shaped
   ``(n_steps, n_envs, 3, 64, 64)``, which normalizes, scores, trains one epoch in minibatches of 256
@@ -35,7 +40,10 @@ and this script drives it as a persistent worker subprocess (``--rllte-python``;
 interpreter when it can ``import rllte``, else ``$RLLTE_PYTHON``). Both sides are measured in the
 same run, interleaved cycle by cycle (the order rotates each cycle), with the same torch thread
 count; the first ``--warmup`` cycles are discarded and the table reports the median (and best)
-over the rest. Timings on a shared machine are noisy: compare the ratios.
+over the rest. Timings on a shared machine are noisy: compare the ratios. Each cycle is timed by
+the wall clock and by the process's CPU time (``time.process_time``; with one torch thread, the
+CPU time is what the cycle costs, free of the waits other jobs on a loaded machine cause); the
+table gives both ratios.
 
 Usage::
 
@@ -144,14 +152,14 @@ def rllte_worker(cfg: dict[str, Any]) -> None:
         act = th.as_tensor(actions)
         zeros = th.zeros(n_steps, n_envs)
         module = modules[cmd["module"]]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for s in range(n_steps):
             module.watch(obs[s], act[s], zeros[s], zeros[s], zeros[s], obs[s + 1])
         samples = {"observations": obs[:-1], "actions": act, "rewards": zeros, "terminateds": zeros,
                    "truncateds": zeros, "next_observations": obs[1:]}
         rewards = module.compute(samples, sync=True)
-        seconds = time.perf_counter() - t0
-        print(json.dumps({"module": cmd["module"], "cycle": cmd["cycle"], "seconds": seconds,
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+        print(json.dumps({"module": cmd["module"], "cycle": cmd["cycle"], "seconds": seconds, "cpu_seconds": cpu,
                           "checksum": checksum(images), "finite": bool(th.isfinite(rewards).all())}), flush=True)
 
 
@@ -203,6 +211,8 @@ class Ours:
         from semi_reward.wrappers.common import RewardMixer
 
         spec, kwargs, image_only = OUR_CONFIGS[label]
+        if mode == "fused":  # an epoch over each rollout (rllte's schedule), rewards from training
+            kwargs = {**kwargs, "train_on": "new"}
         size = cfg["image_size"]
         self.space = spaces.Dict({"image": spaces.Box(0, 255, (size, size, 3), np.uint8),
                                   "audio": spaces.Box(-1.0, 1.0, (cfg["audio_len"],), np.float32)})
@@ -217,26 +227,32 @@ class Ours:
         c = self.cfg
         images, audio, actions = rollout(c["seed"], cycle, c["n_steps"], c["n_envs"], c["image_size"], c["audio_len"])
         finite = True
-        if self.mode == "rollout":
+        if self.mode in ("rollout", "fused"):
             flat = {"image": images.reshape(-1, *images.shape[2:]), "audio": audio.reshape(-1, audio.shape[-1])}
             k = c["n_steps"] * c["n_envs"]
             o = {key: v[:k] for key, v in flat.items()}
             n = {key: v[c["n_envs"]:] for key, v in flat.items()}
             a = actions.reshape(-1)
-            t0 = time.perf_counter()
-            totals = [(name, w, term.score(o, a, n)["total"].reshape(c["n_steps"], c["n_envs"]))
-                      for name, w, term in self.reward.terms()]
-            self.reward.observe(o, a, n)
+            t0, c0 = time.perf_counter(), time.process_time()
+            if self.mode == "fused":
+                totals = [(name, w, term.score_and_observe(o, a, n)[0]["total"].reshape(c["n_steps"], c["n_envs"]))
+                          for name, w, term in self.reward.terms()]
+            else:
+                totals = [(name, w, term.score(o, a, n)["total"].reshape(c["n_steps"], c["n_envs"]))
+                          for name, w, term in self.reward.terms()]
+                self.reward.observe(o, a, n)
             for s in range(c["n_steps"]):
                 r = sum(w * self.normalizers[name](tot[s]) for name, w, tot in totals)
                 finite &= bool(np.isfinite(r).all())
-            return {"seconds": time.perf_counter() - t0, "checksum": checksum(images), "finite": finite}
-        t0 = time.perf_counter()
+            return {"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+                    "checksum": checksum(images), "finite": finite}
+        t0, c0 = time.perf_counter(), time.process_time()
         for s in range(c["n_steps"]):
             r, _ = self.mixer({"image": images[s], "audio": audio[s]}, actions[s],
                               {"image": images[s + 1], "audio": audio[s + 1]})
             finite &= bool(np.isfinite(r).all())
-        return {"seconds": time.perf_counter() - t0, "checksum": checksum(images), "finite": finite}
+        return {"seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+                "checksum": checksum(images), "finite": finite}
 
 
 # ---------------------------------------------------------------------------------- main
@@ -251,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1, help="torch threads, both sides")
     p.add_argument("--rewards", default=",".join(OUR_CONFIGS),
                    help=f"comma-separated configurations of ours, from: {', '.join(OUR_CONFIGS)}")
-    p.add_argument("--modes", default="step,rollout", help="modes of ours: step, rollout, or both")
+    p.add_argument("--modes", default="step,rollout,fused",
+                   help="modes of ours, comma-separated: step, rollout, fused (see the module docstring)")
     p.add_argument("--rllte-python", default=None, help="python of a venv with rllte-core installed")
     p.add_argument("--no-rllte", action="store_true", help="measure ours only")
     p.add_argument("--seed", type=int, default=0)
@@ -272,8 +289,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         p.error(f"unknown configurations {unknown}; choose from {list(OUR_CONFIGS)}")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
-    if not modes or any(m not in ("step", "rollout") for m in modes):
-        p.error(f"--modes takes 'step', 'rollout' or 'step,rollout', got {args.modes!r}")
+    if not modes or any(m not in ("step", "rollout", "fused") for m in modes):
+        p.error(f"--modes takes a comma-separated subset of step, rollout, fused; got {args.modes!r}")
     ours = {f"{label} ({mode})": Ours(label, cfg, mode) for mode in modes for label in labels}
     client = None
     if not args.no_rllte:
@@ -286,6 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()
     jobs = [("ours", name) for name in ours] + ([("rllte", m) for m in RLLTE_MODULES] if client else [])
     times: dict[tuple[str, str], list[float]] = {j: [] for j in jobs}
+    cpu_times: dict[tuple[str, str], list[float]] = {j: [] for j in jobs}
     obs_per_cycle = args.n_envs * args.n_steps
     try:
         for cycle in range(args.warmup + args.repeats):
@@ -299,31 +317,38 @@ def main(argv: list[str] | None = None) -> int:
                     raise RuntimeError(f"{side} {name} returned non-finite rewards in cycle {cycle}")
                 if cycle >= args.warmup:
                     times[(side, name)].append(res["seconds"])
+                    cpu_times[(side, name)].append(res["cpu_seconds"])
             print(f"cycle {cycle + 1}/{args.warmup + args.repeats} done", flush=True)
     finally:
         if client is not None:
             client.close()
 
-    def rate(side: str, name: str, how) -> float:
-        return obs_per_cycle / how(times[(side, name)])
+    def rate(side: str, name: str, how, clock=times) -> float:
+        return obs_per_cycle / how(clock[(side, name)])
 
     rows = []
     for side, name in jobs:
         med, best = rate(side, name, statistics.median), rate(side, name, min)
+        cpu_med = rate(side, name, statistics.median, cpu_times)
         row = {"side": side, "name": name, "obs_per_s_median": med, "obs_per_s_best": best,
-               "seconds": times[(side, name)]}
+               "obs_per_cpu_s_median": cpu_med, "seconds": times[(side, name)],
+               "cpu_seconds": cpu_times[(side, name)]}
         if side == "ours" and client is not None:
             peer = PEER[name.rsplit(" (", 1)[0]]
             row["peer"] = f"rllte {peer}"
             row["ratio_median"] = med / rate("rllte", peer, statistics.median)
             row["ratio_best"] = best / rate("rllte", peer, min)
+            row["ratio_cpu_median"] = cpu_med / rate("rllte", peer, statistics.median, cpu_times)
         rows.append(row)
     print()
-    print(f"{'reward (mode)':36s} {'obs/s median':>13s} {'obs/s best':>11s}   {'vs':14s} {'ratio med':>9s} {'ratio best':>10s}")
+    print(f"{'reward (mode)':36s} {'obs/s median':>13s} {'obs/s best':>11s} {'obs/cpu-s':>10s}   {'vs':18s} "
+          f"{'ratio med':>9s} {'ratio best':>10s} {'ratio cpu':>9s}")
     for row in rows:
         label = f"{'ours' if row['side'] == 'ours' else 'rllte'} {row['name']}"
-        extra = (f"   {row['peer']:14s} {row['ratio_median']:9.2f} {row['ratio_best']:10.2f}" if "peer" in row else "")
-        print(f"{label:36s} {row['obs_per_s_median']:13.0f} {row['obs_per_s_best']:11.0f}{extra}")
+        extra = (f"   {row['peer']:18s} {row['ratio_median']:9.2f} {row['ratio_best']:10.2f} {row['ratio_cpu_median']:9.2f}"
+                 if "peer" in row else "")
+        print(f"{label:36s} {row['obs_per_s_median']:13.0f} {row['obs_per_s_best']:11.0f} "
+              f"{row['obs_per_cpu_s_median']:10.0f}{extra}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"command": " ".join([Path(sys.executable).name, *sys.argv]), "config": cfg, "repeats": args.repeats,

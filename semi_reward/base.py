@@ -31,6 +31,24 @@ time ``train_freq`` more transitions have arrived (once ``learning_starts`` have
 reward runs ``gradient_steps`` minibatches of ``batch_size`` distinct transitions; a call that
 brings several ``train_freq`` worth of transitions runs that many rounds.
 
+Where the minibatches come from (``train_on``):
+
+* ``"replay"`` (default): each minibatch is drawn from the whole replay buffer;
+* ``"new"``: each round trains on the transitions that arrived since the previous round, in a
+  shuffled epoch of minibatches (one epoch with the defaults: ``train_freq`` new rows,
+  ``gradient_steps * batch_size == train_freq``), like rllte-core and the authors' on-policy
+  code (Pathak et al. 2017/2019 and Burda et al. 2018 train on each rollout, not on a replay);
+  the buffer still keeps ``buffer_size`` rows for :meth:`update` and saving.
+
+:meth:`score_and_observe` scores a batch and then observes it. With ``train_on="new"``, when the
+round that the batch triggers trains on exactly that batch (e.g. a 1,024-transition rollout with
+the defaults) and the reward implements ``_loss_and_score``, it takes every transition's reward
+from the training forward pass of the minibatch that holds it, computed before that minibatch's
+gradient step: no separate scoring pass. Each reward is then that of a model not yet trained on
+the transition, as with :meth:`score` first, but the model has taken the gradient steps of the
+earlier minibatches of the same rollout (rllte scores the whole rollout before its epoch).
+Otherwise it is exactly :meth:`score` then :meth:`observe`.
+
 Devices and threads: ``device="cpu"`` by default, ``"cuda"`` (error if unavailable) or ``"auto"``.
 Nothing here changes torch's global thread count at import or construction; pass
 ``num_threads=`` to set it explicitly (``torch.set_num_threads`` is process-global). On a 2-core
@@ -85,9 +103,10 @@ from semi_reward.utils import (
     validate_observations,
 )
 
-__all__ = ["IntrinsicReward", "resolve_device"]
+__all__ = ["IntrinsicReward", "resolve_device", "TRAIN_ON"]
 
 _FORMAT = 1
+TRAIN_ON: tuple[str, ...] = ("replay", "new")
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
@@ -144,6 +163,8 @@ class IntrinsicReward(abc.ABC):
         seed: seeds the networks' initialisation, minibatch sampling and any training noise,
             without touching torch's or numpy's global RNGs.
         num_threads: when given, ``torch.set_num_threads(num_threads)`` (process-global).
+        train_on: ``"replay"`` (minibatches from the whole buffer) or ``"new"`` (an epoch over the
+            transitions stored since the previous round); see the module docstring.
     """
 
     name: str = "intrinsic"
@@ -181,6 +202,7 @@ class IntrinsicReward(abc.ABC):
         device: str | torch.device = "cpu",
         seed: int | None = None,
         num_threads: int | None = None,
+        train_on: str = "replay",
     ):
         for arg, value, low in (("feature_dim", feature_dim, 1), ("buffer_size", buffer_size, 1),
                                 ("batch_size", batch_size, 2), ("learning_starts", learning_starts, 0),
@@ -188,6 +210,12 @@ class IntrinsicReward(abc.ABC):
             require_int(arg, value, low)
         if not learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {learning_rate!r}")
+        if train_on not in TRAIN_ON:
+            raise ValueError(
+                f"train_on must be one of {TRAIN_ON} (minibatches from the whole replay buffer, or an "
+                f"epoch over the transitions stored since the last round), got {train_on!r}"
+            )
+        self.train_on = str(train_on)
         self.observation_space = observation_space
         self.action_space = action_space
         self.modalities = resolve_modalities(observation_space, modalities, metadata, self.min_modalities)
@@ -217,6 +245,7 @@ class IntrinsicReward(abc.ABC):
         self.num_observed = 0
         self.num_updates = 0
         self._since_train = 0
+        self._untrained = 0  # newest stored rows not yet trained on (train_on="new")
         self._metrics: dict[str, float] = {}
 
     # ----------------------------------------------------------------- construction helpers
@@ -274,12 +303,74 @@ class IntrinsicReward(abc.ABC):
             ``{component: (B,) float32}`` for every name in ``component_names``, plus ``"total"``.
         """
         o, a, n = self._validate(obs, actions, next_obs, self.score_fields)
+        return self._score_validated(o, a, n)
+
+    def _score_validated(self, o, a, n) -> dict[str, np.ndarray]:
         with torch.no_grad():
             comps = self._score(*self._to_device(o, a, n))
+        return self._to_numpy_scores(comps)
+
+    def _to_numpy_scores(self, comps: Mapping[str, torch.Tensor]) -> dict[str, np.ndarray]:
+        with torch.no_grad():
             total = self._combine(comps)
         out = {k: v.detach().float().cpu().numpy() for k, v in comps.items()}
         out["total"] = total.detach().float().cpu().numpy()
         return out
+
+    def score_and_observe(self, obs, actions, next_obs) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
+        """:meth:`score` a batch, then :meth:`observe` it (store, train when due), in one call.
+
+        With ``train_on="new"``, when the training round this batch triggers covers exactly this
+        batch, the rewards come from the training forward passes (see the module docstring).
+
+        Returns:
+            ``(scores, metrics)``: what :meth:`score` and :meth:`observe` return.
+        """
+        given = tuple(f for f, v in (("obs", obs), ("actions", actions), ("next_obs", next_obs)) if v is not None)
+        fields = tuple(set(self.buffer_fields) | set(self.score_fields) | set(given))
+        o, a, n = self._validate(obs, actions, next_obs, fields)
+        b = batch_size_of(n if n is not None else o)
+        if not self._fuses(b):
+            scores = self._score_validated(o, a, n)
+            return scores, self._observe_validated(o, a, n)
+        return self._fused_score_and_observe(o, a, n, b)
+
+    def _fuses(self, b: int) -> bool:
+        """Whether the round that ``b`` new rows trigger trains on exactly those rows, in one epoch."""
+        if self.train_on != "new" or type(self)._loss_and_score is IntrinsicReward._loss_and_score:
+            return False
+        if self._untrained or self._since_train or b > self.buffer.capacity or self.gradient_steps == 0:
+            return False
+        if self.num_observed + b < self.learning_starts or b % self.train_freq:
+            return False
+        return self.gradient_steps * (b // self.train_freq) * self.batch_size >= b
+
+    def _fused_score_and_observe(self, o, a, n, b: int):
+        self.buffer.add(o, a, n)
+        self.num_observed += b
+        self._since_train += b
+        self._untrained = min(self._untrained + b, len(self.buffer))
+        self._on_observe(b)
+        rounds = self._since_train // self.train_freq
+        self._since_train -= rounds * self.train_freq
+        rows = (self.buffer.pos - b + np.arange(b)) % self.buffer.capacity
+        context = self._fused_context(*self._to_device(o, a, n))
+        collected: dict[str, np.ndarray] = {}
+        seen = np.zeros(b, dtype=bool)
+
+        def take(positions: np.ndarray, comps: Mapping[str, torch.Tensor]) -> None:
+            new = ~seen[positions]
+            if not new.any():
+                return
+            scores = self._to_numpy_scores({k: v.detach() for k, v in comps.items()})
+            for k, v in scores.items():
+                collected.setdefault(k, np.zeros(b, np.float32))[positions[new]] = v[new]
+            seen[positions[new]] = True
+
+        metrics = self._train(self.gradient_steps * rounds, rows, context=context, on_scores=take)
+        if not seen.all():  # cannot happen with _fuses' epoch condition; kept as a guard
+            raise RuntimeError("score_and_observe left transitions unscored; please report this")
+        return collected, metrics
 
     def observe(self, obs, actions, next_obs) -> dict[str, float] | None:
         """Store ``B`` valid transitions and train when due; returns metrics if it trained.
@@ -300,14 +391,23 @@ class IntrinsicReward(abc.ABC):
         self.buffer.add(o, a, n)
         self.num_observed += b
         self._since_train += b
+        self._untrained = min(self._untrained + b, len(self.buffer))
         self._on_observe(b)
         if self.num_observed < self.learning_starts or self.gradient_steps == 0:
             return None
         rounds = self._since_train // self.train_freq
         if rounds == 0:
             return None
-        self._since_train -= rounds * self.train_freq
+        # "new": the round trains on every untrained row, so the count restarts from zero
+        self._since_train = 0 if self.train_on == "new" else self._since_train - rounds * self.train_freq
         return self.update(self.gradient_steps * rounds)
+
+    def _round_rows(self) -> np.ndarray:
+        """Buffer indices a ``train_on="new"`` round trains on: the untrained rows, oldest first."""
+        n = min(self._untrained, len(self.buffer))
+        if n == 0:  # e.g. update() called by hand right after a round: the newest minibatch's worth
+            n = min(self.batch_size, len(self.buffer))
+        return (self.buffer.pos - n + np.arange(n)) % self.buffer.capacity
 
     def update(self, gradient_steps: int | None = None) -> dict[str, float]:
         """Train now: ``gradient_steps`` (default ``self.gradient_steps``) minibatches from the buffer."""
@@ -318,13 +418,27 @@ class IntrinsicReward(abc.ABC):
             raise ValueError(
                 f"cannot train on {len(self.buffer)} stored transitions; observe() at least 2 first"
             )
+        return self._train(steps, self._round_rows() if self.train_on == "new" else None)
+
+    def _train(self, steps: int, rows: np.ndarray | None, context: Any = None, on_scores=None) -> dict[str, float]:
+        """``steps`` gradient steps on minibatches from the buffer (``rows``: an epoch over them)."""
+        if rows is not None:
+            batches = self.buffer.epoch_indices(rows, steps, self.batch_size)
+            position = {int(r): i for i, r in enumerate(rows)}
+            self._untrained = 0
         sums: dict[str, float] = {}
         self.nets.train()
-        for _ in range(steps):
-            batch = self.buffer.sample(self.batch_size)
+        for step in range(steps):
+            idx = self.buffer.sample_indices(self.batch_size) if rows is None else batches[step]
+            batch = self.buffer.get(idx)
             tb = {f: (to_tensor_dict(v, self.device) if isinstance(v, dict) else torch.as_tensor(v, device=self.device))
                   for f, v in batch.items()}
-            loss, metrics = self._loss(tb)
+            if on_scores is None:
+                loss, metrics = self._loss(tb)
+            else:
+                pos = np.fromiter((position[int(r)] for r in idx), dtype=np.int64, count=len(idx))
+                loss, metrics, comps = self._loss_and_score(tb, pos, context)
+                on_scores(pos, comps)
             if not torch.isfinite(loss):
                 raise FloatingPointError(
                     f"{type(self).__name__} loss became {loss.item()}; the step was skipped and the "
@@ -375,7 +489,7 @@ class IntrinsicReward(abc.ABC):
             "nets": {k: v.detach().cpu().clone() for k, v in self.nets.state_dict().items()},
             "optimizer": None if self.optimizer is None else self.optimizer.state_dict(),
             "counters": {"num_observed": self.num_observed, "num_updates": self.num_updates,
-                         "since_train": self._since_train},
+                         "since_train": self._since_train, "untrained": self._untrained},
             "metrics": dict(self._metrics),
             "generator": self.generator.get_state(),
             "buffer": self.buffer.state_dict(include_data=include_buffer),
@@ -398,6 +512,7 @@ class IntrinsicReward(abc.ABC):
         self._metrics = dict(state.get("metrics", {}))
         self.generator.set_state(state["generator"])
         self.buffer.load_state_dict(state["buffer"])
+        self._untrained = min(int(c.get("untrained", 0)), len(self.buffer))
         self._load_extra_state(state.get("extra", {}))
         self.nets.eval()
 
@@ -424,6 +539,20 @@ class IntrinsicReward(abc.ABC):
     @abc.abstractmethod
     def _loss(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         """Training loss of one minibatch, and metrics to log."""
+
+    def _loss_and_score(self, batch: Mapping[str, Any], positions: np.ndarray, context: Any
+                        ) -> tuple[torch.Tensor, dict[str, float], dict[str, torch.Tensor]]:
+        """Optional: ``_loss`` plus the minibatch's reward components from the same forward pass.
+
+        ``positions`` are the minibatch rows' places in the :meth:`score_and_observe` batch and
+        ``context`` is what :meth:`_fused_context` returned for that batch. Implementing it lets
+        ``train_on="new"`` rewards skip the separate scoring pass.
+        """
+        raise NotImplementedError
+
+    def _fused_context(self, obs, actions, next_obs) -> Any:
+        """Optional: per-batch values (e.g. frozen features) for :meth:`_loss_and_score`."""
+        return None
 
     def _combine(self, components: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """The reward's own mix of its components ("total"); default: their sum."""

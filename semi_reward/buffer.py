@@ -152,6 +152,30 @@ class ReplayBuffer:
         n = min(batch_size, size)
         return self.rng.choice(size, n, replace=False)
 
+    def epoch_indices(self, rows: np.ndarray, steps: int, batch_size: int) -> list[np.ndarray]:
+        """``steps`` minibatches of ``min(batch_size, len(rows))`` indices: shuffled epochs over ``rows``.
+
+        Each row appears once per epoch; a new shuffle starts when an epoch runs out (so more
+        steps than one epoch's worth revisit every row before any row is seen a third time).
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        if len(rows) == 0:
+            raise ValueError("no rows to train on: observe() some transitions first")
+        size = min(batch_size, len(rows))
+        order = self._epoch_order(rows)
+        out, start = [], 0
+        for _ in range(steps):
+            if start + size > len(order):
+                rest = order[start:]
+                order = np.concatenate([rest, self._epoch_order(rows)])
+                start = 0
+            out.append(order[start:start + size])
+            start += size
+        return out
+
+    def _epoch_order(self, rows: np.ndarray) -> np.ndarray:
+        return self.rng.permutation(rows)
+
     def sample(self, batch_size: int, replace: bool = False) -> dict:
         """A random minibatch (distinct rows unless ``replace``); see :meth:`get`."""
         return self.get(self.sample_indices(batch_size, replace))

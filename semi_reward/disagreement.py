@@ -108,6 +108,8 @@ class Disagreement(IntrinsicReward):
         hidden_dim: hidden width of each forward model.
         keep_prob: fraction of each minibatch every model trains on (drawn per model).
         image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_nets`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_nets.LogMelAudioEncoder`) or
+            ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
     Components: ``ensemble_variance`` (= ``total``).
@@ -128,6 +130,7 @@ class Disagreement(IntrinsicReward):
         hidden_dim: int = 256,
         keep_prob: float = 0.8,
         image_encoder: str = "nature",
+        audio_encoder: str = "logmel",
         **kwargs: Any,
     ):
         require_int("ensemble_size", ensemble_size, 2, "disagreement is a variance across models")
@@ -139,7 +142,7 @@ class Disagreement(IntrinsicReward):
         self.keep_prob = float(keep_prob)
         f, a = self.feature_dim, self.action_codec.dim
         with self.seeded():
-            self.nets["encoder"] = build_baseline_encoder(observation_space, self.modalities, f, image_encoder)
+            self.nets["encoder"] = build_baseline_encoder(observation_space, self.modalities, f, image_encoder, audio_encoder)
             self.nets["ensemble"] = ActionConditionedEnsemble(self.ensemble_size, f, a, int(hidden_dim))
         self.nets["encoder"].requires_grad_(False)
         self.setup_optimizer(self.nets["ensemble"].parameters())
@@ -159,11 +162,26 @@ class Disagreement(IntrinsicReward):
 
     def _loss(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         phi, phi_next = self._features(batch["obs"]), self._features(batch["next_obs"])
-        preds = self.nets["ensemble"](phi, self.action_codec.encode(batch["actions"]))
+        loss, metrics, _ = self._ensemble_loss(phi, batch["actions"], phi_next)
+        return loss, metrics
+
+    def _fused_context(self, obs, actions, next_obs):
+        # the frozen features of the whole batch, each distinct frame encoded once, serve every
+        # minibatch of the epoch (no lookups, no hashing in training)
+        return self._features(obs), self._features(next_obs)
+
+    def _loss_and_score(self, batch, positions, context):
+        pos = torch.as_tensor(positions, device=self.device)
+        phi, phi_next = context[0].index_select(0, pos), context[1].index_select(0, pos)
+        loss, metrics, preds = self._ensemble_loss(phi, batch["actions"], phi_next)
+        return loss, metrics, {"ensemble_variance": preds.detach().var(dim=0, unbiased=False).mean(dim=1)}
+
+    def _ensemble_loss(self, phi: torch.Tensor, actions: torch.Tensor, phi_next: torch.Tensor):
+        preds = self.nets["ensemble"](phi, self.action_codec.encode(actions))
         err = (preds - phi_next.unsqueeze(0)).pow(2).mean(dim=2)  # (K, B)
         if self.keep_prob < 1.0:
             mask = (torch.rand(err.shape, generator=self.generator) < self.keep_prob).to(err.device, err.dtype)
             loss = ((err * mask).sum(dim=1) / mask.sum(dim=1).clamp_min(1.0)).sum()
         else:
             loss = err.mean(dim=1).sum()
-        return loss, {"loss": loss.item() / self.ensemble_size}
+        return loss, {"loss": loss.item() / self.ensemble_size}, preds

@@ -98,6 +98,12 @@ class SegmentReplayBuffer(ReplayBuffer):
         require_int("segment_length", segment_length, 1)
         self.segment_length = int(segment_length)
 
+    def _epoch_order(self, rows: np.ndarray) -> np.ndarray:
+        """Runs of ``segment_length`` consecutive ``rows`` (an epoch uses every row: no phase), shuffled."""
+        seg = max(1, self.segment_length)
+        pieces = [rows[c:c + seg] for c in range(0, len(rows), seg)]
+        return np.concatenate([pieces[i] for i in self.rng.permutation(len(pieces))])
+
     def sample_indices(self, batch_size: int, replace: bool = False) -> np.ndarray:
         size, seg = len(self), min(self.segment_length, batch_size)
         n_seg = -(-batch_size // seg)
@@ -122,6 +128,8 @@ class ICM(IntrinsicReward):
         random_features: freeze the encoder at random initialisation and drop the inverse model.
         segment_length: consecutive stored transitions per minibatch segment (1: independent).
         image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_nets`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_nets.LogMelAudioEncoder`) or
+            ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
     Components: ``forward_error`` (= ``total``), the forward model's squared error / 2.
@@ -142,6 +150,7 @@ class ICM(IntrinsicReward):
         hidden_dim: int = 256,
         random_features: bool = False,
         image_encoder: str = "nature",
+        audio_encoder: str = "logmel",
         segment_length: int = 64,
         **kwargs: Any,
     ):
@@ -159,7 +168,7 @@ class ICM(IntrinsicReward):
             self.name = "icm-random"
         f, a = self.feature_dim, self.action_codec.dim
         with self.seeded():
-            self.nets["encoder"] = build_baseline_encoder(observation_space, self.modalities, f, image_encoder)
+            self.nets["encoder"] = build_baseline_encoder(observation_space, self.modalities, f, image_encoder, audio_encoder)
             self.nets["forward_model"] = mlp([f + a, int(hidden_dim), f])
             if not self.random_features:
                 self.nets["inverse_model"] = mlp([2 * f, int(hidden_dim), a])
@@ -205,20 +214,31 @@ class ICM(IntrinsicReward):
         return {"forward_error": self._forward_error(phi, actions, phi_next)}
 
     def _loss(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        loss, metrics, _ = self._loss_and_errors(batch)
+        return loss, metrics
+
+    def _loss_and_score(self, batch, positions, context):
+        # the forward errors of the training pass, before its gradient step, are the rewards
+        loss, metrics, errors = self._loss_and_errors(batch)
+        return loss, metrics, {"forward_error": errors.detach()}
+
+    def _loss_and_errors(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
         obs, actions, next_obs = batch["obs"], batch["actions"], batch["next_obs"]
         if self.random_features:
             phi, phi_next = self._cached(obs), self._cached(next_obs)
-            forward = self._forward_error(phi, actions, phi_next).mean()
-            return forward, {"loss": forward.item(), "forward_loss": forward.item()}
+            errors = self._forward_error(phi, actions, phi_next)
+            forward = errors.mean()
+            return forward, {"loss": forward.item(), "forward_loss": forward.item()}, errors
         n = actions.shape[0]
         both = {k: torch.cat([obs[k], next_obs[k]], dim=0) for k in self.modality_keys}
         feats = self._encode_distinct(both)
         phi, phi_next = feats[:n], feats[n:]
-        forward = self._forward_error(phi, actions, phi_next).mean()
+        errors = self._forward_error(phi, actions, phi_next)
+        forward = errors.mean()
         logits = self.nets["inverse_model"](torch.cat([phi, phi_next], dim=1))
         inverse = self.action_codec.imitation_loss(logits, actions)
         loss = (1.0 - self.beta) * inverse + self.beta * forward
-        return loss, {"loss": loss.item(), "forward_loss": forward.item(), "inverse_loss": inverse.item()}
+        return loss, {"loss": loss.item(), "forward_loss": forward.item(), "inverse_loss": inverse.item()}, errors
 
     def _after_update(self) -> None:
         if not self.random_features:  # the encoder changed: cached features are stale

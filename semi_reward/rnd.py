@@ -77,6 +77,8 @@ class RND(IntrinsicReward):
         hidden_dim: width of the predictor's extra layers.
         clip: observations are clipped to ``[-clip, clip]`` after whitening.
         image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_nets`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_nets.LogMelAudioEncoder`) or
+            ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
     Components: ``prediction_error`` (= ``total``).
@@ -97,6 +99,7 @@ class RND(IntrinsicReward):
         hidden_dim: int = 256,
         clip: float = 5.0,
         image_encoder: str = "nature",
+        audio_encoder: str = "logmel",
         **kwargs: Any,
     ):
         if not (0.0 < float(update_proportion) <= 1.0):
@@ -112,8 +115,8 @@ class RND(IntrinsicReward):
         self.normalizer = ModalityNormalizer(observation_space, self.modality_keys, clip=float(clip)).to(self.device)
         norm_space = self.normalizer.normalized_space(observation_space, self.modalities)
         with self.seeded():
-            self.nets["target"] = build_baseline_encoder(norm_space, self.modalities, f, image_encoder)
-            self.nets["predictor"] = build_baseline_encoder(norm_space, self.modalities, f, image_encoder)
+            self.nets["target"] = build_baseline_encoder(norm_space, self.modalities, f, image_encoder, audio_encoder)
+            self.nets["predictor"] = build_baseline_encoder(norm_space, self.modalities, f, image_encoder, audio_encoder)
             self.nets["predictor_head"] = nn.Sequential(nn.ReLU(), mlp([f, int(hidden_dim), f]))
         self.nets["target"].requires_grad_(False)
         self.setup_optimizer(list(self.nets["predictor"].parameters()) + list(self.nets["predictor_head"].parameters()))
@@ -144,15 +147,48 @@ class RND(IntrinsicReward):
         self.normalizer.update({k: torch.as_tensor(v, device=self.device) for k, v in rows.items()})
         self._pending = 0
 
+    def _keep(self, n: int) -> torch.Tensor | None:
+        """Rows of an ``n``-row minibatch the predictor trains on (``None``: all of them)."""
+        keep = max(1, round(self.update_proportion * n))
+        if keep >= n:
+            return None
+        return torch.randperm(n, generator=self.generator)[:keep].to(self.device)
+
     def _loss(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         next_obs = batch["next_obs"]
-        n = next(iter(next_obs.values())).shape[0]
-        keep = max(1, round(self.update_proportion * n))
-        if keep < n:
-            idx = torch.randperm(n, generator=self.generator)[:keep].to(self.device)
+        idx = self._keep(next(iter(next_obs.values())).shape[0])
+        if idx is not None:
             next_obs = {k: v.index_select(0, idx) for k, v in next_obs.items()}
         loss = self._errors(self.normalizer.normalize(next_obs)).mean()
         return loss, {"loss": loss.item()}
+
+    def _loss_and_score(self, batch, positions, context):
+        # One pass over the minibatch: the fixed target's features serve the reward and the loss;
+        # the predictor runs with gradients on the trained subset and without on the other rows,
+        # so every row's reward (its error before this gradient step) costs no extra pass.
+        normalized = self.normalizer.normalize(batch["next_obs"])
+        n = next(iter(normalized.values())).shape[0]
+        idx = self._keep(n)
+        with torch.no_grad():
+            target = fused_features(self.nets["target"], normalized)
+        predict = lambda obs: self.nets["predictor_head"](fused_features(self.nets["predictor"], obs))  # noqa: E731
+        if idx is None:
+            errors = (predict(normalized) - target).pow(2).mean(dim=1)
+            loss = errors.mean()
+            return loss, {"loss": loss.item()}, {"prediction_error": errors.detach()}
+        rest = torch.ones(n, dtype=torch.bool, device=self.device)
+        rest[idx] = False
+        rest_idx = rest.nonzero().squeeze(1)
+        trained = (predict({k: v.index_select(0, idx) for k, v in normalized.items()})
+                   - target.index_select(0, idx)).pow(2).mean(dim=1)
+        errors = torch.empty(n, device=self.device)
+        errors[idx] = trained.detach()
+        if len(rest_idx):
+            with torch.no_grad():
+                errors[rest_idx] = (predict({k: v.index_select(0, rest_idx) for k, v in normalized.items()})
+                                    - target.index_select(0, rest_idx)).pow(2).mean(dim=1)
+        loss = trained.mean()
+        return loss, {"loss": loss.item()}, {"prediction_error": errors}
 
     def _extra_state(self) -> dict:
         return {"normalizer": {k: v.detach().cpu().clone() for k, v in self.normalizer.state_dict().items()},

@@ -13,11 +13,13 @@ from semi_reward import ICM, RND, Disagreement, IntrinsicReward
 from semi_reward.baseline_nets import (
     EnsembleMLP,
     FeatureCache,
+    LogMelAudioEncoder,
     ModalityNormalizer,
     NatureConvEncoder,
     build_baseline_encoder,
+    mel_filterbank,
 )
-from semi_reward.encoders import ConvEncoder
+from semi_reward.encoders import AudioEncoder, ConvEncoder
 
 IMG = spaces.Box(0, 255, (16, 16, 3), np.uint8)
 VEC = spaces.Box(-1.0, 1.0, (4,), np.float32)
@@ -399,3 +401,130 @@ def test_bad_batches_raise_and_change_nothing(variant):
     if "actions" in r.score_fields:
         with pytest.raises(ValueError, match="Discrete actions"):
             r.score(o, np.full(4, 9), n)
+
+
+# ------------------------------------------------------------------ speed paths (exactness)
+def test_nature_encoder_folded_scaling_matches_the_plain_path():
+    enc = NatureConvEncoder(spaces.Box(0, 255, (64, 64, 3), np.uint8), 16)
+    x = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (5, 64, 64, 3)).astype(np.uint8))
+    plain = enc.head(enc.convs(enc.preprocess(x)).flatten(1))
+    torch.testing.assert_close(enc(x), plain, rtol=1e-5, atol=1e-6)
+
+
+def test_logmel_audio_encoder_shapes_frequency_and_option():
+    for shape, dtype in (((1024,), np.float32), ((4, 512), np.uint8), ((200,), np.int16)):
+        space = spaces.Box(-1, 1, shape, np.float32) if dtype == np.float32 else spaces.Box(0, 100, shape, dtype)
+        enc = LogMelAudioEncoder(space, 12)
+        x = torch.zeros((3, *shape), dtype=torch.from_numpy(np.zeros(1, dtype)).dtype)
+        assert enc.spectrogram(x).shape[:2] == (3, (shape[0] if len(shape) == 2 else 1) * enc.n_mels)
+        assert enc(x).shape == (3, 12)
+    enc = LogMelAudioEncoder(spaces.Box(-1, 1, (1024,), np.float32), 8)
+    t = torch.arange(1024) / 16000.0
+    s = enc.spectrogram(torch.stack([torch.sin(2 * np.pi * 300 * t), torch.sin(2 * np.pi * 3000 * t)]))
+    assert s[0].mean(-1).argmax() < s[1].mean(-1).argmax()
+    # the mel power equals |STFT|^2 pooled by the filterbank (torch.stft, center=True framing)
+    x = torch.randn(2, 1024)
+    spec = torch.stft(x, enc.n_fft, enc.hop, window=torch.hann_window(enc.n_fft), center=True, return_complex=True)
+    ref = torch.log1p(enc.filters[::2].t() @ spec.abs().square())
+    torch.testing.assert_close(enc.spectrogram(x), ref, rtol=1e-4, atol=1e-4)
+    assert bool((mel_filterbank(9, 40).sum(0) > 0).all())  # few bins: no band left empty
+    stft = make("icm", space=AV_SPACE, audio_encoder="stft").nets["encoder"].encoders["audio"]
+    assert type(stft) is AudioEncoder
+    assert type(make("rnd", space=AV_SPACE).nets["target"].encoders["audio"]) is LogMelAudioEncoder
+    with pytest.raises(ValueError, match="audio_encoder"):
+        make("disagreement", space=AV_SPACE, audio_encoder="mfcc")
+
+
+def test_epoch_indices_cover_every_row_once_per_epoch():
+    from semi_reward.buffer import ReplayBuffer
+    from semi_reward.icm import SegmentReplayBuffer
+
+    rows = (np.arange(40) + 90) % 100  # a ring wrap-around
+    for buf in (ReplayBuffer(SPACE, ["state"], DISCRETE, 100, seed=0),
+                SegmentReplayBuffer(SPACE, ["state"], DISCRETE, 100, segment_length=4, seed=0)):
+        batches = buf.epoch_indices(rows, 5, 8)
+        assert [len(b) for b in batches] == [8] * 5
+        assert sorted(np.concatenate(batches).tolist()) == sorted(rows.tolist())
+        more = buf.epoch_indices(rows, 7, 8)  # past one epoch: a second shuffle
+        assert sorted(np.concatenate(more[:5]).tolist()) == sorted(rows.tolist())
+    seg = SegmentReplayBuffer(SPACE, ["state"], DISCRETE, 100, segment_length=4, seed=1)
+    for b in seg.epoch_indices(np.arange(32), 4, 8):  # whole segments of consecutive rows
+        assert [int(d) for d in np.diff(b[:4])] == [1, 1, 1] and [int(d) for d in np.diff(b[4:])] == [1, 1, 1]
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_train_on_new_trains_on_exactly_the_new_rows(variant):
+    rng = np.random.default_rng(21)
+    r = make(variant, train_on="new")
+    got = []
+    original = r.buffer.epoch_indices
+    r.buffer.epoch_indices = lambda *args: got.extend(original(*args)) or got[-len(got):]
+    r.buffer.sample_indices = None  # a replay draw would fail
+    o, n = obs_batch(40, rng), obs_batch(40, rng)
+    r.observe(o, act_batch(40, DISCRETE), n)  # 40 rows, train_freq 16: one round of 2 steps on all 40
+    trained = np.concatenate(got)
+    assert len(trained) == 32 and set(trained.tolist()) <= set(range(40)) and len(set(trained.tolist())) == 32
+    got.clear()
+    r.observe(obs_batch(16, rng), act_batch(16, DISCRETE), obs_batch(16, rng))
+    assert sorted(np.concatenate(got).tolist()) == list(range(40, 56))
+    with pytest.raises(ValueError, match="train_on"):
+        make(variant, train_on="fresh")
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_score_and_observe_fused_equals_score_then_observe_on_one_minibatch(variant):
+    # one minibatch (16 rows, batch_size 16): its training forward pass precedes every gradient
+    # step, so the fused rewards equal score()'s, and the training is the same
+    rng = np.random.default_rng(22)
+    fused, plain = make(variant, train_on="new"), make(variant, train_on="new")
+    for _ in range(2):
+        o, n = obs_batch(16, rng), obs_batch(16, rng)
+        a = act_batch(16, DISCRETE)
+        before = make(variant, train_on="new")
+        before.load_state_dict(fused.state_dict(include_buffer=True))
+        if variant == "rnd":  # fused RND scores with the statistics that took in the batch (as rllte)
+            before.normalizer.update({k: torch.as_tensor(v) for k, v in n.items()})
+        ref = before.score(o, a, n)
+        m_plain = plain.observe(o, a, n)
+        scores, m_fused = fused.score_and_observe(o, a, n)
+        assert set(scores) == set(ref)
+        for k in ref:
+            np.testing.assert_allclose(scores[k], ref[k], rtol=1e-4, atol=1e-6)
+        assert m_fused == pytest.approx(m_plain, rel=1e-5)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_score_and_observe_on_a_rollout_scores_every_row_before_training_on_it(variant):
+    rng = np.random.default_rng(23)
+    r = make(variant, train_on="new")
+    o, n = obs_batch(64, rng), obs_batch(64, rng)
+    a = act_batch(64, DISCRETE)
+    before = {k: v.detach().clone() for k, v in r.nets.state_dict().items()}
+    scores, metrics = r.score_and_observe(o, a, n)  # 4 minibatches, one epoch
+    assert metrics is not None and metrics[f"{r.name}/updates"] == 4.0
+    assert all(np.isfinite(v).all() and v.shape == (64,) for v in scores.values())
+    # rows of the first minibatch were scored by the untrained model: score() of a copy agrees on them
+    fresh = make(variant, train_on="new")
+    fresh.nets.load_state_dict(before)
+    if variant == "rnd":
+        fresh.normalizer.load_state_dict(r.normalizer.state_dict())  # the statistics fused RND scored with
+    ref = fresh.score(o, a, n)["total"]
+    assert np.isclose(scores["total"], ref, rtol=1e-4, atol=1e-6).sum() >= 16
+    # replay schedule, or a batch that does not match a round: exactly score() then observe()
+    for kw, rows in (({"train_on": "replay"}, 16), ({"train_on": "new"}, 24)):
+        x, y = make(variant, **kw), make(variant, **kw)
+        o, n, a = obs_batch(rows, rng), obs_batch(rows, rng), act_batch(rows, DISCRETE)
+        s, m = x.score_and_observe(o, a, n)
+        np.testing.assert_allclose(s["total"], y.score(o, a, n)["total"], rtol=1e-6)
+        assert m == pytest.approx(y.observe(o, a, n))
+
+
+def test_train_on_new_is_saved(tmp_path):
+    rng = np.random.default_rng(24)
+    r = make("icm", train_on="new")
+    r.observe(obs_batch(8, rng), act_batch(8, DISCRETE), obs_batch(8, rng))  # 8 untrained rows
+    r.save(tmp_path / "r.pt", include_buffer=True)
+    loaded = IntrinsicReward.load(tmp_path / "r.pt")
+    assert loaded.train_on == "new" and loaded._untrained == 8
+    o, n, a = obs_batch(8, rng), obs_batch(8, rng), act_batch(8, DISCRETE)
+    assert r.observe(o, a, n) == pytest.approx(loaded.observe(o, a, n))
