@@ -119,3 +119,92 @@ def test_bomb_death_loses_a_life_with_its_sound():
 def test_bad_bombs_option():
     with pytest.raises(TypeError, match="bombs"):
         gym.make(ENV_ID, bombs="no")
+
+
+# ---------------------------------------------------------------- scalar twins on the rare branches
+# tests/test_arcade_twins.py checks update_one/draw_one against update/draw over random play with the
+# default options; these tests drive the branches random play seldom reaches (no bombs, a cleared
+# wave, an invasion) and compare the two paths after every step.
+
+
+def _twin_pair(seed, **kwargs):
+    """Two games reset alike: the first steps through the twins, the second through update/draw."""
+    games = []
+    for _ in range(2):
+        env = gym.make(ENV_ID, **kwargs).unwrapped
+        env.reset(seed=seed)
+        games.append(env.game)
+    return games
+
+
+def _thin(game, keep):
+    """Leave only the living invaders at flat indices ``keep`` (the same edit on either path)."""
+    alive = np.flatnonzero(game.alive[0])[keep]
+    game.alive[0] = False
+    game.alive[0].reshape(-1)[alive] = True
+    game.n_alive[0] = len(alive)
+    game._extents(np.ones(1, bool))
+    game._formation_pixels = None
+
+
+def _step_both(twin, ref, action, where):
+    out_twin = twin.step_one(action)
+    reward, term, trunc = ref.step(np.array([action]))
+    assert out_twin == (float(reward[0]), bool(term[0]), bool(trunc[0])), where
+    canvas = np.empty((1, *ref.canvas_shape, 3), np.uint8)
+    ref.draw(canvas)
+    assert np.array_equal(twin.frame(), canvas), f"{where}: frame"
+    assert np.array_equal(twin.audio, ref.audio), f"{where}: audio"
+    for key, value in vars(ref).items():
+        if isinstance(value, np.ndarray):
+            mine = getattr(twin, key)
+            assert mine.dtype == value.dtype and np.array_equal(mine, value), f"{where}: {key}"
+    assert twin.rngs[0].bit_generator.state == ref.rngs[0].bit_generator.state, where
+    return twin.event_names(0), out_twin[1]
+
+
+@settings(max_examples=4, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), bombs=st.booleans(), data=st.data())
+def test_twins_match_batched_hooks_with_and_without_bombs(seed, bombs, data):
+    twin, ref = _twin_pair(seed, bombs=bombs)
+    actions = data.draw(st.lists(st.sampled_from([0, 1, 2, 3, 4, 4, 5, 5]), min_size=300, max_size=300))
+    seen, dropped = set(), False
+    for t, a in enumerate(actions):
+        events, done = _step_both(twin, ref, a, f"seed={seed} bombs={bombs} step {t}")
+        seen.update(events)
+        dropped = dropped or bool(twin.bomb_on.any())
+        if done:
+            break
+    assert "march" in seen
+    assert bombs or not dropped  # bombs=False: the invaders never shoot back
+
+
+def test_twins_match_batched_hooks_through_a_cleared_wave():
+    twin, ref = _twin_pair(5, bombs=False)
+    for game in (twin, ref):
+        _thin(game, [0, -1])  # two invaders, the corners of the formation
+    wave_at = None
+    for t in range(400):
+        target = int(ref.fx[0] + ref.left_off[0]) + 2  # aim at the leftmost living column
+        cannon = int(ref.px[0]) + 2
+        a = 1 if abs(cannon - target) <= 1 else (4 if cannon < target else 5)
+        events, _ = _step_both(twin, ref, a, f"step {t}")
+        if "wave" in events:
+            wave_at = t
+            break
+    assert wave_at is not None, "aimed fire should clear a two-invader formation"
+    assert twin.n_alive[0] == twin.n_total[0] >= 15  # a new full formation
+    for t in range(30):  # and the new wave plays alike
+        _step_both(twin, ref, [0, 1, 2, 3, 4, 5][t % 6], f"after the wave, step {t}")
+
+
+def test_twins_match_batched_hooks_through_an_invasion():
+    twin, ref = _twin_pair(3, bombs=False)
+    for game in (twin, ref):
+        _thin(game, [-1])  # one invader left: the formation marches at full speed
+    for t in range(2000):
+        events, done = _step_both(twin, ref, 0, f"step {t}")
+        if done:
+            break
+    assert done and "death" in events and twin.lives[0] == 0
+    assert twin.fy[0] + twin.bottom_off[0] >= 47  # the formation reached the shields
