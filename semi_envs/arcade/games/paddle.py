@@ -18,6 +18,7 @@ Example:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,10 @@ class PaddleGame(ArcadeGame):
     row offset 0-2, holes with probability 0-0.3 (mirror-symmetric layouts half the time); points per
     row (1, 3, 5, 7 from the bottom pair upwards); paddle width 8-12 px; paddle speed 2-3 px/step;
     ball speed 1.0-1.5 px/step.
+
+    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules on
+    Python scalars, checked step by step against ``update``/``draw`` by ``tests/test_arcade_twins.py``);
+    the vector env runs the batched ``update``/``draw``.
     """
 
     actions = ("NOOP", "FIRE", "RIGHT", "LEFT")
@@ -222,8 +227,115 @@ class PaddleGame(ArcadeGame):
         canvas.reshape(-1, 3)[pix] = self.rgb(BALL_C)[:, None, :]
 
 
+    # ------------------------------------------------------------------ scalar twins (single env)
+    # The same rules as update() and its helpers above, in the same order and with the same names,
+    # on Python floats read from (and written back to) element 0 of the same state arrays. Squares
+    # are written s * s (numpy's ** 2 is np.square: the same correctly rounded product).
+    def update_one(self, action: int) -> None:
+        """Scalar twin of :meth:`update` for the single game (``B = 1``)."""
+        paddle_w = self.paddle_w.item()
+        paddle_x = self.paddle_x.item() + _MOVE_ONE[action] * self.paddle_v.item()
+        paddle_x = min(max(paddle_x, LEFT_X), RIGHT_X - paddle_w)  # an int bound is stored as a float
+        self.paddle_x[0] = paddle_x
+        if not self.in_play.item():
+            wait = self.wait.item() + 1
+            self.wait[0] = wait
+            self._serve_one(paddle_x, paddle_w)
+            if action == FIRE or wait >= SERVE_WAIT:  # launch
+                u = self.rand_one(1)[0]
+                speed = self.speed.item()
+                vx = speed * (0.35 + 0.4 * u) * (-1.0 if u < 0.5 else 1.0)
+                vy = -math.sqrt(speed * speed - vx * vx)
+                self.vel[0] = (vy, vx)
+                self.in_play[0] = True
+                self.wait[0] = 0
+        old_y, x = self.ball[0].tolist()
+        vy, vx = self.vel[0].tolist()
+        y, x = old_y + vy, x + vx
+
+        # Walls: reflect position and velocity.
+        hit_x = x < LEFT_X or x > RIGHT_X - 2
+        hit_t = y < TOP_Y
+        if hit_x or hit_t:
+            x = 2 * LEFT_X - x if x < LEFT_X else 2 * (RIGHT_X - 2) - x if x > RIGHT_X - 2 else x
+            if hit_x:
+                vx = -vx
+            if hit_t:
+                y = 2 * TOP_Y - y
+                vy = -vy
+            self.emit_one("wall")
+        self.ball[0] = (y, x)
+        self.vel[0] = (vy, vx)
+
+        # Bricks: the cell under the ball's centre.
+        if y < BRICK_TOP + BRICK_ROWS * CELL_H:
+            r = int((y + 1 - BRICK_TOP) // CELL_H)
+            c = int((x + 1 - LEFT_X) // CELL_W)
+            if 0 <= r < BRICK_ROWS and 0 <= c < BRICK_COLS and self.bricks[0, r, c]:
+                self._break_one(r, c, old_y)
+                y, vy = self.ball.item(0, 0), self.vel.item(0, 0)  # bounced back, or a new wall served
+
+        # Paddle: crossing its top edge within its span; below it, a miss.
+        if y + 2 >= PADDLE_Y and vy > 0:
+            self._paddle_or_miss_one(old_y, y, x, vy, paddle_x, paddle_w)
+
+    def _serve_one(self, paddle_x: float, paddle_w: float) -> None:
+        """Scalar twin of :meth:`_serve`: the ball waits on the paddle's centre."""
+        self.ball[0] = (PADDLE_Y - 2, math.floor(paddle_x + paddle_w / 2 - 1))
+
+    def _break_one(self, r: int, c: int, old_y: float) -> None:
+        """Scalar twin of :meth:`_break` for the brick in row ``r``, column ``c``."""
+        self.bricks[0, r, c] = False
+        self.score[0] += self.points.item(0, r)
+        self.vel[0, 0] = -self.vel.item(0, 0)
+        self.ball[0, 0] = old_y  # back out of the brick row
+        self.emit_one("brick")
+        y0, x0 = BRICK_TOP + r * CELL_H, LEFT_X + c * CELL_W
+        self.background[0, y0 : y0 + CELL_H - 1, x0 : x0 + CELL_W - 1] = self.palettes[0, 0]
+        if not self.bricks[0].any():  # a new wall of bricks (rare)
+            self._layout(0, self.rngs[0])
+            self.in_play[0] = False
+            self.vel[0] = 0.0
+            self.emit_one("clear")
+            self._serve_one(self.paddle_x.item(), self.paddle_w.item())
+
+    def _paddle_or_miss_one(
+        self, old_y: float, y: float, x: float, vy: float, paddle_x: float, paddle_w: float
+    ) -> None:
+        """Scalar twin of :meth:`_paddle_or_miss` (the ball's new ``y``, ``x``, ``vy`` passed in)."""
+        centre = x + 1
+        if old_y + 2 <= PADDLE_Y and paddle_x - 1 <= centre <= paddle_x + paddle_w + 1:  # vy > 0, y + 2 >= PADDLE_Y
+            speed = self.speed.item()
+            offset = (centre - paddle_x - paddle_w / 2) / (paddle_w / 2 + 1)
+            offset = -1.0 if offset < -1 else 1.0 if offset > 1 else offset
+            new_vx = speed * 0.8 * offset
+            self.vel[0] = (-math.sqrt(speed * speed - new_vx * new_vx), new_vx)
+            self.ball[0, 0] = y = PADDLE_Y - 2
+            self.emit_one("paddle")
+        if y > 63:  # the ball leaves the bottom (silent)
+            self.lives[0] -= 1
+            self.in_play[0] = False
+            self.vel[0] = 0.0
+            self.emit_one("miss")
+            self._serve_one(paddle_x, paddle_w)
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Scalar twin of :meth:`draw`: background, then paddle and ball as one rectangle slice each.
+
+        (Two slice assignments cost less than one ``put`` of the 2 x 2 ball: no 3-byte view to make.)
+        """
+        canvas[:] = self.background
+        pal = self.palettes[0]
+        px = int(self.paddle_x.item())
+        canvas[0, PADDLE_Y : PADDLE_Y + 2, px : px + int(self.paddle_w.item())] = pal[PADDLE]
+        by, bx = self.ball[0].tolist()
+        by, bx = int(min(by, 62)), int(bx)
+        canvas[0, by : by + 2, bx : bx + 2] = pal[BALL_C]
+
+
 _MOVE = np.array([0.0, 0.0, 1.0, -1.0])  # paddle direction per action
 _BALL_OFFSETS = np.array([0, 1, 64, 65])  # the 2 x 2 ball's pixels relative to its top-left
+_MOVE_ONE = tuple(_MOVE.tolist())  # the same table for the scalar twin
 
 
 _DOC_TABLES = """
