@@ -60,17 +60,20 @@ def test_scalar_twins_match_the_batched_update_and_draw(env_id: str, seed: int, 
     n = twin_env.action_space.n
     # Uniform random play (drawn from a seed, so a failure shrinks fast to a small pair of seeds).
     actions = np.random.default_rng(action_seed).integers(n, size=400).tolist()
-    events_seen: set[str] = set()
+    frames_seen: set[bytes] = set()
     for t, a in enumerate(actions):
         r1, te1, tr1 = tw.step_one(a)
         r2, te2, tr2 = ref.step(np.array([a]))
         where = f"{env_id} seed={seed} step {t} action {a}"
         assert (r1, te1, tr1) == (float(r2[0]), bool(te2[0]), bool(tr2[0])), where
         np.testing.assert_array_equal(tw.audio, ref.audio, err_msg=where)
-        np.testing.assert_array_equal(tw.frame(), _frame_batched(ref), err_msg=where)
+        frame = tw.frame()
+        np.testing.assert_array_equal(frame, _frame_batched(ref), err_msg=where)
+        frames_seen.add(frame.tobytes())
         _assert_same_state(tw, ref, where)
-        events_seen.update(tw.event_names(0))
         if te1 or tr1:
             twin_env.reset()
             ref_env.reset()
-    assert len(events_seen) >= 2, f"{env_id}: the random play should reach a few kinds of events"
+    # Not vacuous: the play must move things on screen. (Which events random play reaches depends
+    # on the game; each game's own tests drive its twin through every event on purpose.)
+    assert len(frames_seen) >= 20, f"{env_id}: random play showed only {len(frames_seen)} distinct frames"
