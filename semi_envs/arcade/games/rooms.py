@@ -68,6 +68,10 @@ class RoomsGame(ArcadeGame):
     to the treasure (at most one per doorway of the route), each key in a room reachable with the
     keys before it, preferably behind the previous door; pillars in each room (density 0-0.5 on a
     grid that never cuts a room apart).
+
+    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules on
+    Python scalars, checked step by step against ``update``/``draw`` by ``tests/test_arcade_twins.py``);
+    the vector env runs the batched ``update``/``draw``.
     """
 
     actions = ("NOOP", "UP", "RIGHT", "LEFT", "DOWN")
@@ -262,11 +266,7 @@ class RoomsGame(ArcadeGame):
             if np.count_nonzero(has_key):
                 self.emit("door", has_key)
                 for i in np.nonzero(has_key)[0]:  # rare: open both sides of the door, walk in
-                    self.tiles[i][self.tiles[i] == DOOR0 + k[i]] = FLOOR
-                    self.key_state[i, k[i]] = USED
-                    for r in range(int(self.n_rooms[i])):
-                        self._paint_room(i, r)
-                    self._build_moves(i)
+                    self._unlock(i, int(k[i]))
                     dest[i] = self.moves[i, here[i], actions[i]]
         room = dest >> 8
         entered = room != self.room
@@ -289,6 +289,14 @@ class RoomsGame(ArcadeGame):
             self.score += at_goal * TREASURE_POINTS
             self.terminated |= at_goal
             self.emit("treasure", at_goal)
+
+    def _unlock(self, i: int, k: int) -> None:
+        """Open env ``i``'s door ``k`` (both sides; its key is used up): repaint, rebuild the moves."""
+        self.tiles[i][self.tiles[i] == DOOR0 + k] = FLOOR
+        self.key_state[i, k] = USED
+        for r in range(int(self.n_rooms[i])):
+            self._paint_room(i, r)
+        self._build_moves(i)
 
     def draw(self, canvas: np.ndarray) -> None:
         """The current room's picture, then keys, treasure, player, and held keys in the top wall."""
@@ -319,6 +327,87 @@ class RoomsGame(ArcadeGame):
             )
         at = self.pos * PX
         PLAYER(canvas, at[:, :1], at[:, 1:], self.color(PLAYER_C), inside=True)
+
+
+    # ------------------------------------------------------------------ scalar twins (single env)
+    # The same rules as update() and draw() above, in the same order and with the same names, on
+    # Python ints read from (and written back to) element 0 of the same state arrays.
+    def update_one(self, action: int) -> None:
+        """Scalar twin of :meth:`update` for the single game (``B = 1``)."""
+        row, col = self.pos[0].tolist()
+        here = self.room.item() * (T * T) + row * T + col
+        dest = self.moves.item(0, here, action)
+        bump = self.bumps.item(0, here, action)
+        if bump:  # a locked door (bump = k + 1)
+            k = bump - 1
+            if self.key_state.item(0, k) == HELD:
+                self.emit_one("door")
+                self._unlock(0, k)  # rare
+                dest = self.moves.item(0, here, action)
+            else:
+                self.emit_one("locked")
+        room = dest >> 8
+        entered = room != self.room.item()
+        self.room[0] = room
+        self.pos[0] = ((dest >> 4) & 15, dest & 15)
+        if entered:
+            self.emit_one(f"room{room}")
+            self.visited[0, room] = True
+
+        # Keys lying under the player.
+        key_flat, key_state = self.key_flat[0].tolist(), self.key_state[0].tolist()
+        found = [key_flat[k] == dest and key_state[k] == LYING for k in range(MAX_KEYS)]
+        if True in found:
+            for k in range(MAX_KEYS):
+                if found[k]:
+                    self.key_state[0, k] = HELD
+            self.emit_one("key")
+
+        if dest == self.goal_flat.item():  # at the goal
+            self.found[0] = True
+            self.score[0] += TREASURE_POINTS
+            self.terminated[0] = True
+            self.emit_one("treasure")
+
+    def draw_one(self, canvas: np.ndarray) -> None:
+        """Scalar twin of :meth:`draw`: the same stamps, each one masked copy into a 4 x 4 slice."""
+        room = self.room.item()
+        canvas[:] = self.pictures[0, room]
+        pal = self.palettes[0]
+        state = self.key_state[0].tolist()
+        if LYING in state:
+            key_room = self.key_room[0].tolist()
+            for k in range(MAX_KEYS):
+                if state[k] == LYING and key_room[k] == room:
+                    y, x = self.key_pos[0, k].tolist()
+                    _stamp_one(canvas, _KEY_WHERE, y * PX, x * PX, pal[KEY0_C + k])
+        if HELD in state:
+            for k in range(MAX_KEYS):
+                if state[k] == HELD:
+                    _stamp_one(canvas, _KEY_WHERE, 0, 4 * k, pal[KEY0_C + k])  # _hud_y, _hud_x
+        if room == self.goal_room.item():
+            y, x = self.goal_pos[0].tolist()
+            _stamp_one(canvas, _TREASURE_WHERE, y * PX, x * PX, pal[TREASURE_C])
+        y, x = self.pos[0].tolist()
+        _stamp_one(canvas, _PLAYER_WHERE, y * PX, x * PX, pal[PLAYER_C])
+
+
+def _stamp_one(canvas: np.ndarray, where: np.ndarray, y: int, x: int, rgb: np.ndarray) -> None:
+    """A 4 x 4 :class:`Stamp` (``inside=True``) into the single game's canvas at pixel ``(y, x)``.
+
+    The same pixels as the stamp's ``put``: ``where`` is the sprite mask broadcast over RGB.
+    """
+    np.copyto(canvas[0, y : y + PX, x : x + PX], rgb, where=where)
+
+
+def _where(spr: Stamp) -> np.ndarray:
+    """A 4 x 4 stamp's mask as ``(4, 4, 3)`` bool (``np.copyto``'s ``where`` for one sprite)."""
+    mask = np.zeros((PX, PX), bool)
+    mask[spr.dy, spr.dx] = True
+    return np.ascontiguousarray(np.broadcast_to(mask[:, :, None], (PX, PX, 3)))
+
+
+_PLAYER_WHERE, _KEY_WHERE, _TREASURE_WHERE = _where(PLAYER), _where(KEY), _where(TREASURE)
 
 
 # ---------------------------------------------------------------------- generation helpers
