@@ -2,9 +2,9 @@
 
 Every game is written **once, batch-native**: its state is numpy arrays with a leading env
 dimension ``B``, and one ``update`` call advances all ``B`` games by one step. The engine wraps it
-twice: :class:`ArcadeEnv` (a ``gymnasium.Env``, the ``B = 1`` case) and :class:`ArcadeVectorEnv`
-(a ``gymnasium.vector.VectorEnv`` that steps ``num_envs`` games as arrays, registered as the id's
-``vector_entry_point``). Both give the same episodes: vector env ``i`` reset with ``seed=s`` plays
+twice: :class:`ArcadeEnv` (a ``gymnasium.Env``, the ``B = 1`` case, sped up by the game's optional
+scalar twins, see below) and :class:`ArcadeVectorEnv` (a ``gymnasium.vector.VectorEnv`` that steps
+``num_envs`` games as arrays, registered as the id's ``vector_entry_point``). Both give the same episodes: vector env ``i`` reset with ``seed=s`` plays
 exactly like the single env reset with ``seed=s + i`` (the SyncVectorEnv seeding rule).
 
 Writing a game (see ``semi_envs/arcade/games/paddle.py`` for a complete, small example)
@@ -50,7 +50,7 @@ x``, ``blit`` with clamping, ``sprite_pixels``/``put_pixels`` to redraw a cached
 ``fill_rect``, ``hspan``, ``sprite``, ``random_palette``). Views of state arrays must be made in
 :meth:`ArcadeGame.make_views` (pickling copies views). Keep ``update`` and ``draw`` to a few dozen
 numpy calls: at ``B = 1`` each call costs one to a few microseconds, and that sets single-env
-speed; guard rare branches with ``if np.count_nonzero(mask):`` (several times cheaper than
+speed unless the game has scalar twins; guard rare branches with ``if np.count_nonzero(mask):`` (several times cheaper than
 ``mask.any()`` on small arrays), and move entities with table lookups rather than ``np.stack``.
 
 Single-env speed: scalar twins
