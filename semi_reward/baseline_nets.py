@@ -4,7 +4,8 @@
   "nature" CNN: conv 8x8/4-32, 4x4/2-64, 3x3/1-64, then Linear), which RND (Burda et al. 2018),
   large-scale curiosity (Burda et al. 2018) and Disagreement (Pathak et al. 2019) use. It keeps the
   preprocessing of :class:`semi_reward.encoders.ConvEncoder` (dtype scaling, HWC/CHW, shrinking of
-  large renders); about 3.3 M multiply-adds for a 64x64 RGB image.
+  large renders); about 3.3 M multiply-adds for a 64x64 RGB image. For ``uint8`` images the
+  ``1/255`` scaling is folded into the first convolution's weights (one pass less over the pixels).
 * :class:`LogMelAudioEncoder`: the baselines' audio front end, a 40-band log-mel spectrogram (one
   FFT per window, one matrix product for the filterbank) into a small 1D ConvNet (32 channels).
 * :func:`build_baseline_encoder`: a :class:`semi_reward.encoders.MultiModalEncoder` (one encoder
@@ -220,9 +221,31 @@ class LogMelAudioEncoder(nn.Module):
         mel = torch.log1p(power @ self.filters)  # (B*K, T, n_mels)
         return mel.transpose(1, 2).reshape(b, self.frames * self.n_mels, mel.shape[1])
 
+    #: batches up to this size run the convolutions as one matrix product each (see :meth:`forward`).
+    small_batch: int = 64
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = self.pool(self.convs(self.spectrogram(x)))
-        return self.head(h.flatten(1))
+        h = self.spectrogram(x)
+        if h.shape[0] <= self.small_batch:
+            # a handful of short spectrograms (one env step): oneDNN's conv1d costs about 0.15 ms
+            # a call whatever the size; unfold + one GEMM per layer makes the whole encoder about
+            # 1.3x faster at 8 rows (0.72 vs 0.97 ms, one core) and about 10% slower on large
+            # batches, which keep F.conv1d
+            for layer in self.convs:
+                h = _conv1d_as_matmul(h, layer) if isinstance(layer, nn.Conv1d) else layer(h)
+        else:
+            h = self.convs(h)
+        return self.head(self.pool(h).flatten(1))
+
+
+def _conv1d_as_matmul(x: torch.Tensor, conv: nn.Conv1d) -> torch.Tensor:
+    """``conv(x)`` for a ``Conv1d`` with symmetric zero padding, as unfold + one matrix product."""
+    (k,), (stride,), (pad,) = conv.kernel_size, conv.stride, conv.padding
+    cols = F.pad(x, (pad, pad)).unfold(2, k, stride)  # (B, C, T', k)
+    b, c, t, _ = cols.shape
+    out = torch.addmm(conv.bias, cols.permute(0, 2, 1, 3).reshape(b * t, c * k),
+                      conv.weight.reshape(conv.out_channels, c * k).t())
+    return out.reshape(b, t, conv.out_channels).transpose(1, 2)
 
 
 def build_baseline_encoder(

@@ -26,7 +26,12 @@ Defaults and choices, after the authors' code (``pathak22/exploration-by-disagre
 * schedule from :class:`semi_reward.base.IntrinsicReward`: one minibatch of 256 every 256 new
   transitions.
 * Speed: the encoder is frozen, so the features of every frame are computed once and reused for
-  scoring and training (:class:`semi_reward.baseline_nets.FeatureCache`, exact).
+  scoring and training (:class:`semi_reward.baseline_nets.FeatureCache`, exact). With
+  ``train_on="new"``, :meth:`score_and_observe` on a rollout encodes its frames once, trains the
+  epoch on those features (no cache lookups) and takes each reward, the ensemble's variance, from
+  the training forward pass of its minibatch before the gradient step (see :mod:`semi_reward.base`).
+* Audio goes through :class:`semi_reward.baseline_nets.LogMelAudioEncoder` (``audio_encoder="stft"``
+  for SEMI's encoder).
 
 Example:
     >>> import numpy as np

@@ -40,6 +40,13 @@ Defaults and choices (the paper's where it gives them):
   current weights are reused (:class:`semi_reward.baseline_nets.FeatureCache`: O_t at step t is
   O_{t+1} of step t-1), so scoring encodes each frame once. With random features the cache also
   serves training.
+* Speed, rollouts: with ``train_on="new"`` (one epoch over each rollout, Pathak et al.'s and
+  rllte's schedule; segments of ``segment_length`` rows shuffled), :meth:`score_and_observe` on a
+  rollout takes each transition's reward, the forward error, from the training forward pass of its
+  minibatch before that minibatch's gradient step (see :mod:`semi_reward.base`): no separate
+  scoring pass, which is about a quarter of the work.
+* Audio goes through :class:`semi_reward.baseline_nets.LogMelAudioEncoder` (40 log-mel bands into
+  a 32-channel 1D ConvNet; ``audio_encoder="stft"`` for SEMI's encoder).
 
 Example:
     >>> import numpy as np

@@ -27,6 +27,15 @@ Defaults and choices (Burda et al. and cleanrl's ``ppo_rnd_envpool`` where they 
   base schedule (a minibatch of 256 every 256 new transitions) that is 0.25 predictor samples per
   observation; pass ``update_proportion=1.0`` to train on all of them.
 * only O_{t+1} is stored in the replay buffer (half the memory of a transition-based reward).
+* audio through :class:`semi_reward.baseline_nets.LogMelAudioEncoder` (``audio_encoder="stft"``:
+  SEMI's STFT encoder).
+* Speed, rollouts: with ``train_on="new"`` (an epoch over each rollout, as RND and cleanrl train),
+  :meth:`score_and_observe` on a rollout runs one pass per minibatch: the fixed target's features
+  serve both the reward and the loss, and the predictor runs with gradients on the trained 25% and
+  without on the rest, so the rewards (errors before that minibatch's gradient step) cost no
+  separate scoring pass. The observation statistics take in the rollout first, then it is scored
+  (rllte-core and cleanrl also update them before computing the rollout's rewards); :meth:`score`
+  uses the statistics as they are.
 
 Example:
     >>> import numpy as np

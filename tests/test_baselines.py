@@ -528,3 +528,11 @@ def test_train_on_new_is_saved(tmp_path):
     assert loaded.train_on == "new" and loaded._untrained == 8
     o, n, a = obs_batch(8, rng), obs_batch(8, rng), act_batch(8, DISCRETE)
     assert r.observe(o, a, n) == pytest.approx(loaded.observe(o, a, n))
+
+
+def test_logmel_small_batches_match_the_conv1d_path():
+    enc = LogMelAudioEncoder(spaces.Box(-1, 1, (2, 512), np.float32), 8)
+    x = torch.randn(5, 2, 512)
+    fast = enc(x)
+    enc.small_batch = 0  # force F.conv1d
+    torch.testing.assert_close(fast, enc(x), rtol=1e-5, atol=1e-6)
