@@ -121,21 +121,15 @@ class ReplayBuffer:
                           ({k: a[sl] for k, a in values[f].items()} if isinstance(values[f], Mapping) else values[f][sl]))
                       for f in values}
             n = self.capacity
-        # at most two contiguous slices (the ring wraps at most once): plain copies, no fancy indexing
-        first = min(n, self.capacity - self.pos)
-        spans = [(slice(self.pos, self.pos + first), slice(0, first))]
-        if first < n:
-            spans.append((slice(0, n - first), slice(first, n)))
+        idx = (self.pos + np.arange(n)) % self.capacity
         for field in self.fields:
             src = values[field]
             dst = self._data[field]
-            for to, frm in spans:
-                if isinstance(dst, dict):
-                    for k in self.keys:
-                        dst[k][to] = src[k][frm]
-                else:
-                    part = dst[to]
-                    dst[to] = np.asarray(src)[frm].reshape(part.shape)
+            if isinstance(dst, dict):
+                for k in self.keys:
+                    dst[k][idx] = src[k]
+            else:
+                dst[idx] = np.asarray(src).reshape(dst[idx].shape)
         if self.pos + n >= self.capacity:
             self.full = True
         self.pos = int((self.pos + n) % self.capacity)
