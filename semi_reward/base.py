@@ -423,7 +423,7 @@ class IntrinsicReward(abc.ABC):
     def _train(self, steps: int, rows: np.ndarray | None, context: Any = None, on_scores=None) -> dict[str, float]:
         """``steps`` gradient steps on minibatches from the buffer (``rows``: an epoch over them)."""
         if rows is not None:
-            batches = self.buffer.epoch_indices(rows, steps, self.batch_size)
+            batches = self._epoch_batches(rows, steps, context)
             position = {int(r): i for i, r in enumerate(rows)}
             self._untrained = 0
         sums: dict[str, float] = {}
@@ -553,6 +553,10 @@ class IntrinsicReward(abc.ABC):
     def _fused_context(self, obs, actions, next_obs) -> Any:
         """Optional: per-batch values (e.g. frozen features) for :meth:`_loss_and_score`."""
         return None
+
+    def _epoch_batches(self, rows: np.ndarray, steps: int, context: Any) -> list[np.ndarray]:
+        """Minibatch indices of a ``train_on="new"`` round over ``rows`` (``context``: of a fused call)."""
+        return self.buffer.epoch_indices(rows, steps, self.batch_size)
 
     def _combine(self, components: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """The reward's own mix of its components ("total"); default: their sum."""

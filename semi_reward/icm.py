@@ -44,7 +44,11 @@ Defaults and choices (the paper's where it gives them):
   rllte's schedule; segments of ``segment_length`` rows shuffled), :meth:`score_and_observe` on a
   rollout takes each transition's reward, the forward error, from the training forward pass of its
   minibatch before that minibatch's gradient step (see :mod:`semi_reward.base`): no separate
-  scoring pass, which is about a quarter of the work.
+  scoring pass, which is about a quarter of the work. Its segments follow each env's own
+  trajectory (transitions chained where one's O_t is another's O_{t+1}), so a segment of 64
+  transitions has 65 distinct frames however the envs' rows interleave (64 + n_envs for segments
+  of consecutive rows): about 8% less training work with 8 envs; the frame digests are computed
+  once per rollout.
 * Audio goes through :class:`semi_reward.baseline_nets.LogMelAudioEncoder` (40 log-mel bands into
   a 32-channel 1D ConvNet; ``audio_encoder="stft"`` for SEMI's encoder).
 
@@ -190,12 +194,12 @@ class ICM(IntrinsicReward):
     def _encode(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         return fused_features(self.nets["encoder"], obs)
 
-    def _encode_distinct(self, frames: Mapping[str, torch.Tensor]) -> torch.Tensor:
+    def _encode_distinct(self, frames: Mapping[str, torch.Tensor], digests: list[bytes] | None = None) -> torch.Tensor:
         """Features of a batch of frames (with gradients), encoding each distinct frame once."""
         first: dict[bytes, int] = {}
         rows: list[int] = []
         inverse: list[int] = []
-        for i, d in enumerate(self.cache.digests(frames)):
+        for i, d in enumerate(self.cache.digests(frames) if digests is None else digests):
             j = first.get(d)
             if j is None:
                 j = first[d] = len(rows)
@@ -226,10 +230,69 @@ class ICM(IntrinsicReward):
 
     def _loss_and_score(self, batch, positions, context):
         # the forward errors of the training pass, before its gradient step, are the rewards
-        loss, metrics, errors = self._loss_and_errors(batch)
+        digests = None
+        if context is not None:
+            d_obs, d_next = context
+            digests = [d_obs[i] for i in positions] + [d_next[i] for i in positions]
+        loss, metrics, errors = self._loss_and_errors(batch, digests)
         return loss, metrics, {"forward_error": errors.detach()}
 
-    def _loss_and_errors(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
+    def _fused_context(self, obs, actions, next_obs):
+        # one digest per frame of the rollout, reused by every minibatch's de-duplication
+        if self.random_features:
+            return None
+        return self.cache.digests(obs), self.cache.digests(next_obs)
+
+    def _epoch_batches(self, rows: np.ndarray, steps: int, context: Any) -> list[np.ndarray]:
+        """A fused rollout's epoch in segments that follow each environment's own trajectory.
+
+        Transitions are chained where one's O_t is another's O_{t+1} (same frame digests), so a
+        segment of ``segment_length`` transitions of one env has ``segment_length + 1`` distinct
+        frames wherever the envs' rows sit in the batch (8 interleaved envs: 65 instead of 72
+        frames per 64 transitions). Segments are shuffled, then cut into minibatches, as in
+        :meth:`SegmentReplayBuffer.epoch_indices`. Without digests: the buffer's own epoch.
+        """
+        if context is None:
+            return super()._epoch_batches(rows, steps, context)
+        d_obs, d_next = context
+        successors: dict[bytes, list[int]] = {}
+        for j in range(len(rows) - 1, -1, -1):
+            successors.setdefault(d_obs[j], []).append(j)  # popped in row order below
+        has_pred = np.zeros(len(rows), dtype=bool)
+        nexts = set(d_next)
+        for j, d in enumerate(d_obs):
+            has_pred[j] = d in nexts
+        visited = np.zeros(len(rows), dtype=bool)
+        chains: list[list[int]] = []
+        for start in list(np.flatnonzero(~has_pred)) + list(range(len(rows))):
+            if visited[start]:
+                continue
+            chain, i = [], int(start)
+            while True:
+                visited[i] = True
+                chain.append(i)
+                nxt = successors.get(d_next[i])
+                while nxt and visited[nxt[-1]]:
+                    nxt.pop()
+                if not nxt:
+                    break
+                i = nxt.pop()
+            chains.append(chain)
+        seg = max(1, self.buffer.segment_length)
+        pieces = [np.asarray(c[k:k + seg]) for c in chains for k in range(0, len(c), seg)]
+        size = min(self.batch_size, len(rows))
+        out: list[np.ndarray] = []
+        order = np.empty(0, dtype=np.int64)
+        while len(out) < steps:
+            if len(order) < size:
+                shuffled = np.concatenate([pieces[i] for i in self.buffer.rng.permutation(len(pieces))])
+                order = np.concatenate([order, shuffled])
+            out.append(rows[order[:size]])
+            order = order[size:]
+        return out
+
+    def _loss_and_errors(self, batch: Mapping[str, Any], digests: list[bytes] | None = None
+                         ) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
         obs, actions, next_obs = batch["obs"], batch["actions"], batch["next_obs"]
         if self.random_features:
             phi, phi_next = self._cached(obs), self._cached(next_obs)
@@ -238,7 +301,7 @@ class ICM(IntrinsicReward):
             return forward, {"loss": forward.item(), "forward_loss": forward.item()}, errors
         n = actions.shape[0]
         both = {k: torch.cat([obs[k], next_obs[k]], dim=0) for k in self.modality_keys}
-        feats = self._encode_distinct(both)
+        feats = self._encode_distinct(both, digests)
         phi, phi_next = feats[:n], feats[n:]
         errors = self._forward_error(phi, actions, phi_next)
         forward = errors.mean()

@@ -536,3 +536,42 @@ def test_logmel_small_batches_match_the_conv1d_path():
     fast = enc(x)
     enc.small_batch = 0  # force F.conv1d
     torch.testing.assert_close(fast, enc(x), rtol=1e-5, atol=1e-6)
+
+
+def _interleaved_rollout(rng, steps, envs, space=SPACE):
+    frames = obs_batch((steps + 1) * envs, rng, space)
+    o = {k: v[:-envs] for k, v in frames.items()}
+    n = {k: v[envs:] for k, v in frames.items()}
+    return o, act_batch(steps * envs, DISCRETE), n
+
+
+def test_icm_fused_epoch_follows_each_envs_trajectory():
+    # 4 envs interleaved step by step: O_t of row j is O_{t+1} of row j - 4. The fused epoch
+    # chains them into segments of one env's consecutive transitions: L + 1 frames per segment.
+    rng = np.random.default_rng(25)
+    r = make("icm", train_on="new", batch_size=16, train_freq=64, learning_starts=64, gradient_steps=4,
+             segment_length=8)
+    sizes, encode = [], r._encode
+    r._encode = lambda o: (sizes.append(len(next(iter(o.values())))), encode(o))[1]
+    got, train = [], r._train
+    r._train = lambda steps, rows, **kw: (got.append(r._epoch_batches(rows, steps, kw["context"])), train(steps, rows, **kw))[1]
+    o, a, n = _interleaved_rollout(rng, 16, 4)
+    scores, metrics = r.score_and_observe(o, a, n)
+    assert metrics["icm/updates"] == 4.0 and np.isfinite(scores["total"]).all()
+    assert len(sizes) == 4 and all(17 <= s <= 18 for s in sizes)  # 2 segments of 8: 9 frames each
+    batches = got[0]
+    assert sorted(np.concatenate(batches).tolist()) == list(range(64))
+    for b in batches:  # within a segment, rows step by 4 (the same env)
+        assert [int(d) for d in np.diff(b[:8])] == [4] * 7 and [int(d) for d in np.diff(b[8:])] == [4] * 7
+
+
+def test_icm_fused_epoch_with_repeated_frames_still_covers_every_row():
+    rng = np.random.default_rng(26)
+    r = make("icm", train_on="new", train_freq=32, learning_starts=32, gradient_steps=2)
+    still = obs_batch(1, rng)
+    o = {k: np.repeat(v, 32, axis=0) for k, v in still.items()}  # one frame everywhere: cycles
+    d = r.cache.digests({k: torch.as_tensor(v) for k, v in o.items()})
+    batches = r._epoch_batches(np.arange(32), 2, (d, d))
+    assert sorted(np.concatenate(batches).tolist()) == list(range(32))
+    scores, metrics = r.score_and_observe(o, act_batch(32, DISCRETE), o)
+    assert metrics["icm/updates"] == 2.0 and np.isfinite(scores["total"]).all()
