@@ -83,6 +83,7 @@ from __future__ import annotations
 import abc
 import contextlib
 import importlib
+import inspect
 import os
 from collections.abc import Iterator, Mapping
 from typing import Any
@@ -528,7 +529,17 @@ class IntrinsicReward(abc.ABC):
         """
         state = torch.load(path, map_location="cpu", weights_only=False)
         obj = rebuild_reward(state, cls, device, what=str(path))
-        obj.load_state_dict(state)
+        try:
+            obj.load_state_dict(state)
+        except RuntimeError:
+            # Files saved before the baselines' audio encoder became log-mel (no "audio_encoder"
+            # argument saved) hold SEMI's STFT audio encoder: rebuild with it.
+            kwargs = dict(state["init_kwargs"])
+            if "audio_encoder" in kwargs or "audio_encoder" not in inspect.signature(type(obj).__init__).parameters:
+                raise
+            kwargs["audio_encoder"] = "stft"
+            obj = rebuild_reward({**state, "init_kwargs": kwargs}, cls, device, what=str(path))
+            obj.load_state_dict(state)
         return obj
 
     # ----------------------------------------------------------------- subclass hooks

@@ -575,3 +575,16 @@ def test_icm_fused_epoch_with_repeated_frames_still_covers_every_row():
     assert sorted(np.concatenate(batches).tolist()) == list(range(32))
     scores, metrics = r.score_and_observe(o, act_batch(32, DISCRETE), o)
     assert metrics["icm/updates"] == 2.0 and np.isfinite(scores["total"]).all()
+
+
+def test_files_saved_with_the_stft_audio_encoder_still_load(tmp_path):
+    # before the log-mel encoder, no "audio_encoder" argument was saved: such files hold STFT nets
+    rng = np.random.default_rng(27)
+    old = make("rnd", space=AV_SPACE, audio_encoder="stft")
+    state = old.state_dict()
+    del state["init_kwargs"]["audio_encoder"]
+    torch.save(state, tmp_path / "old.pt")
+    loaded = IntrinsicReward.load(tmp_path / "old.pt")
+    assert type(loaded.nets["target"].encoders["audio"]) is AudioEncoder
+    o = obs_batch(4, rng, AV_SPACE)
+    np.testing.assert_allclose(loaded.score(None, None, o)["total"], old.score(None, None, o)["total"], rtol=1e-6)
