@@ -49,6 +49,10 @@ Usage::
 
     python benchmarks/bench_rewards.py --rllte-python /work/venv-rllte/bin/python
     python benchmarks/bench_rewards.py --repeats 3 --rewards icm,rnd   # quicker
+    python benchmarks/bench_rewards.py --warmup 10 --modes rollout,fused   # replay buffers full first
+
+The first 10,000 transitions of each of our rewards also pay the page faults of filling its replay
+buffer (about 45 ms per 1,024 image + audio transitions); ``--warmup 10`` times the steady state.
 
 Writes ``benchmarks/results/bench_rewards.json``.
 """
