@@ -163,16 +163,36 @@ class CombinedReward(IntrinsicReward):
     # -- scoring and learning
     def score(self, obs, actions, next_obs) -> dict[str, np.ndarray]:
         """Every part's components as ``"<term>/<component>"`` plus ``"total"`` (weighted raw sum)."""
+        return self._merge_scores([reward.score(obs, actions, next_obs) for _, _, reward in self._parts])
+
+    def _merge_scores(self, part_scores: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
         total = None
-        for name, weight, reward in self._parts:
-            scores = reward.score(obs, actions, next_obs)
+        for (name, weight, _), scores in zip(self._parts, part_scores, strict=True):
             for c, v in scores.items():
                 out[f"{name}/{c}"] = v
             part = weight * scores["total"].astype(np.float64)
             total = part if total is None else total + part
         out["total"] = np.asarray(total, dtype=np.float32)
         return out
+
+    def score_and_observe(self, obs, actions, next_obs) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
+        """Each part's :meth:`~IntrinsicReward.score_and_observe` (its fused path where it has one).
+
+        Returns what :meth:`score` and :meth:`observe` return. The batch is validated for every
+        part before any part scores or stores it, so a bad batch changes nothing.
+        """
+        for _, _, reward in self._parts:
+            reward._validate(obs, actions, next_obs, reward.score_fields)
+            reward._validate_for_observe(obs, actions, next_obs)
+        part_scores, merged, trained = [], {}, False
+        for name, _, reward in self._parts:
+            scores, m = reward.score_and_observe(obs, actions, next_obs)
+            part_scores.append(scores)
+            if m is not None:
+                trained = True
+                merged.update(self._rename(name, reward, m))
+        return self._merge_scores(part_scores), (merged if trained else None)
 
     def observe(self, obs, actions, next_obs) -> dict[str, float] | None:
         """Validate the batch for every part (each part's batch is validated once), then let each

@@ -246,3 +246,35 @@ def test_single_env_wrapper_accepts_a_spec():
     _, r, _, _, info = env.step(2)
     assert {"icm/forward_error", "rnd/prediction_error"} <= set(info["reward_components"])
     assert np.isfinite(r)
+
+
+# ------------------------------------------------------------------ score_and_observe
+@pytest.mark.parametrize("train_on", ["replay", "new"])
+def test_score_and_observe_equals_score_then_observe_per_part(train_on):
+    """A combination's score_and_observe is each part's (fused where the part fuses), merged as score() merges."""
+    kwargs = {**SMALL, "train_on": train_on}
+    combo = make_reward("0.5*icm+disagreement", SPACE, ACT, **kwargs)
+    # make_reward seeds term i with seed + i
+    parts = [make_reward(n, SPACE, ACT, **{**kwargs, "seed": i}) for i, n in enumerate(("icm", "disagreement"))]
+    rng = np.random.default_rng(1)
+    for step in range(3):
+        o, n = batch(16, seed=2 * step), batch(16, seed=2 * step + 1)
+        a = rng.integers(0, 3, 16)
+        scores, metrics = combo.score_and_observe(o, a, n)
+        expected = [p.score_and_observe(o, a, n) for p in parts]
+        for name, (s, _) in zip(("icm", "disagreement"), expected, strict=True):
+            for c, v in s.items():
+                np.testing.assert_allclose(scores[f"{name}/{c}"], v, rtol=1e-6)
+        np.testing.assert_allclose(scores["total"], 0.5 * expected[0][0]["total"] + expected[1][0]["total"], rtol=1e-5)
+        assert (metrics is None) == all(m is None for _, m in expected)
+    assert combo.num_observed == 48 and combo.num_updates > 0
+
+
+def test_score_and_observe_rejects_a_bad_batch_before_any_part_stores():
+    combo = make_reward("icm+rnd", SPACE, ACT, **SMALL)
+    o, n = batch(8), batch(8, seed=1)
+    bad = {**n, "audio": n["audio"].copy()}
+    bad["audio"][3, 7] = np.nan
+    with pytest.raises(ValueError, match="NaN|nan|finite"):
+        combo.score_and_observe(o, np.zeros(8, np.int64), bad)
+    assert [r.num_observed for _, _, r in combo.terms()] == [0, 0]
