@@ -212,6 +212,8 @@ class ArcadeGame:
             raise ValueError(f"sample_rate={sample_rate!r} must be an int in [4000, 48000] Hz, e.g. 16000")
         if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
             raise ValueError(f"max_steps={max_steps!r} must be None or an int >= 1")
+        if not 1 <= len(self.actions) <= len(_ACTION_ARRAYS):
+            raise TypeError(f"{name}.actions must name 1 to {len(_ACTION_ARRAYS)} actions, got {len(self.actions)}")
         missing = [e for e in self.events if self.event_sounds.get(e, e if e in self.sounds else None) not in (None, *self.sounds)]
         if missing:
             raise TypeError(f"{name}.event_sounds maps {missing} to sounds not in {name}.sounds")
