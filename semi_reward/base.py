@@ -347,14 +347,10 @@ class IntrinsicReward(abc.ABC):
         return self.gradient_steps * (b // self.train_freq) * self.batch_size >= b
 
     def _fused_score_and_observe(self, o, a, n, b: int):
-        self.buffer.add(o, a, n)
-        self.num_observed += b
-        self._since_train += b
-        self._untrained = min(self._untrained + b, len(self.buffer))
-        self._on_observe(b)
+        self._store(o, a, n, b)
         rounds = self._since_train // self.train_freq
         self._since_train -= rounds * self.train_freq
-        rows = (self.buffer.pos - b + np.arange(b)) % self.buffer.capacity
+        rows = self._round_rows()  # exactly this batch's rows (_fuses: nothing else was untrained)
         context = self._fused_context(*self._to_device(o, a, n))
         collected: dict[str, np.ndarray] = {}
         seen = np.zeros(b, dtype=bool)
@@ -388,12 +384,7 @@ class IntrinsicReward(abc.ABC):
 
     def _observe_validated(self, o, a, n) -> dict[str, float] | None:
         """:meth:`observe` after validation: store, count, and train when due."""
-        b = batch_size_of(n if n is not None else o)
-        self.buffer.add(o, a, n)
-        self.num_observed += b
-        self._since_train += b
-        self._untrained = min(self._untrained + b, len(self.buffer))
-        self._on_observe(b)
+        self._store(o, a, n, batch_size_of(n if n is not None else o))
         if self.num_observed < self.learning_starts or self.gradient_steps == 0:
             return None
         rounds = self._since_train // self.train_freq
@@ -402,6 +393,14 @@ class IntrinsicReward(abc.ABC):
         # "new": the round trains on every untrained row, so the count restarts from zero
         self._since_train = 0 if self.train_on == "new" else self._since_train - rounds * self.train_freq
         return self.update(self.gradient_steps * rounds)
+
+    def _store(self, o, a, n, b: int) -> None:
+        """Add ``b`` validated transitions to the buffer and count them (no training)."""
+        self.buffer.add(o, a, n)
+        self.num_observed += b
+        self._since_train += b
+        self._untrained = min(self._untrained + b, len(self.buffer))
+        self._on_observe(b)
 
     def _round_rows(self) -> np.ndarray:
         """Buffer indices a ``train_on="new"`` round trains on: the untrained rows, oldest first."""
