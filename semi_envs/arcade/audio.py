@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SOUND_KINDS", "SoundRange", "mix", "mix_event_major", "mix_one", "synthesize"]
+__all__ = ["SOUND_KINDS", "SoundRange", "mix", "mix_event_major", "mix_one", "skip_sound", "synthesize"]
 
 SOUND_KINDS = ("tone", "square", "chirp", "noise", "click")
 
@@ -100,6 +100,20 @@ def synthesize(spec: SoundRange, rng: np.random.Generator, sample_rate: int, win
     Returns:
         A float32 array of shape ``(window,)`` with peak amplitude at most the drawn gain (<= 1).
     """
+    return _render(_draw(spec, rng, sample_rate, window), spec, sample_rate, window)
+
+
+def skip_sound(spec: SoundRange, rng: np.random.Generator, sample_rate: int, window: int) -> None:
+    """Advance ``rng`` exactly as :func:`synthesize` would, without rendering (cheap).
+
+    The engine calls it where a level generator used to draw the sound bank and no longer does
+    (``sound_design="fixed"``), so the palette and level drawn after it stay the same.
+    """
+    _draw(spec, rng, sample_rate, window)
+
+
+def _draw(spec: SoundRange, rng: np.random.Generator, sample_rate: int, window: int) -> tuple:
+    """Every random choice of one sound (all of :func:`synthesize`'s draws from ``rng``)."""
     u = rng.random(8).tolist()  # one draw for every scalar choice, as Python floats (cheap)
 
     def pick(bounds: tuple[float, float], x: float) -> float:
@@ -119,13 +133,24 @@ def synthesize(spec: SoundRange, rng: np.random.Generator, sample_rate: int, win
     if kind == "click":
         duration = min(duration, 0.001 + 0.003 * u[6])
     n = min(window, max(2, int(round(duration * sample_rate))))
+    extra = None
+    if kind == "tone":
+        k = spec.partials[0] + min(int(u[7] * (spec.partials[1] - spec.partials[0] + 1)), spec.partials[1] - spec.partials[0])
+        extra = rng.uniform(0.2, 1.0, size=k)  # the harmonics' weights (the timbre)
+    elif kind in ("noise", "click"):
+        extra = rng.standard_normal(n)
+    return kind, freq, sweep, gain, attack, duration, n, extra
+
+
+def _render(drawn: tuple, spec: SoundRange, sample_rate: int, window: int) -> np.ndarray:
+    """The waveform of one sound from its drawn choices (no randomness)."""
+    kind, freq, sweep, gain, attack, duration, n, extra = drawn
     ramp = _ramp(window)[:n]  # 0, 1, 2, ... as floats
     t = ramp / sample_rate
 
     if kind == "tone":
-        k = spec.partials[0] + min(int(u[7] * (spec.partials[1] - spec.partials[0] + 1)), spec.partials[1] - spec.partials[0])
-        harmonics = np.arange(1, k + 1, dtype=np.float32)
-        weights = (rng.uniform(0.2, 1.0, size=k) / harmonics).astype(np.float32)
+        harmonics = np.arange(1, len(extra) + 1, dtype=np.float32)
+        weights = (extra / harmonics).astype(np.float32)
         keep = harmonics * freq < 0.45 * sample_rate
         wave = weights[keep] @ np.sin(np.float32(2 * np.pi * freq) * harmonics[keep, None] * t)
     elif kind == "square":
@@ -137,7 +162,7 @@ def synthesize(spec: SoundRange, rng: np.random.Generator, sample_rate: int, win
         c1, c2 = np.float32(2 * np.pi * freq), np.float32(np.pi * (f1 - freq) / max(duration, 1e-3))
         wave = np.sin(t * (c1 + c2 * t))
     else:  # noise or click
-        wave = rng.standard_normal(n)
+        wave = extra
         if kind == "noise" and n > 8:
             spectrum = np.fft.rfft(wave)
             bins = np.fft.rfftfreq(n, 1.0 / sample_rate)
