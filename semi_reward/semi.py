@@ -134,15 +134,18 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.base import IntrinsicReward
+from semi_reward.duplicates import StreamDigest
 from semi_reward.encoders import AudioEncoder, ConvEncoder, MultiModalEncoder
 from semi_reward.fusion import fuse, random_masks, subset_masks
-from semi_reward.utils import require_int
+from semi_reward.utils import batch_size_of, require_int, validate_observations
 
-__all__ = ["SEMI", "perceptual_losses", "perceptual_reward", "action_incongruity", "RunningWhitening",
-           "WhitenedEncoder"]
+__all__ = ["SEMI", "NEGATIVES", "perceptual_losses", "perceptual_reward", "action_incongruity", "false_negative_mask",
+           "retrieval_accuracy", "RunningScale", "RunningWhitening", "WhitenedEncoder"]
 
 PolicyFn = Callable[[dict, torch.Tensor], torch.Tensor]
 _WHITENED_KINDS = ("image", "depth", "audio")
+#: values of SEMI's ``negatives`` option
+NEGATIVES = ("distinct", "literal")
 
 
 class RunningWhitening(nn.Module):
@@ -184,6 +187,45 @@ class RunningWhitening(nn.Module):
         if self.training and x.shape[0] > 0:
             self._merge(x.detach())
         return ((x - self.mean) * torch.rsqrt(self.var + self.eps)).clamp(-self.clip, self.clip)
+
+
+class RunningScale(nn.Module):
+    """Exponential moving standard deviations of ``K`` reward terms (``scale``: ``(K,)``, 1 until fed).
+
+    ``update(values)`` takes a minibatch ``(B, K)``; each call moves the moving mean and variance
+    by ``1 - decay`` toward the minibatch's (the first call sets them), so the scale follows a
+    reward whose spread changes while its model trains.
+
+    Example:
+        >>> rs = RunningScale(2)
+        >>> rs.update(torch.tensor([[1.0, 0.0], [3.0, 0.02]]))
+        >>> [round(v, 4) for v in rs.scale.tolist()]
+        [1.0, 0.01]
+    """
+
+    def __init__(self, k: int, decay: float = 0.99, eps: float = 1e-8):
+        super().__init__()
+        self.decay, self.eps = float(decay), float(eps)
+        self.register_buffer("mean", torch.zeros(k))
+        self.register_buffer("var", torch.ones(k))
+        self.register_buffer("count", torch.zeros(()))
+
+    @torch.no_grad()
+    def update(self, values: torch.Tensor) -> None:
+        bm, bv = values.mean(0), values.var(0, unbiased=False)
+        if self.count.item() == 0:
+            self.mean.copy_(bm)
+            self.var.copy_(bv)
+        else:
+            w = 1.0 - self.decay
+            delta = bm - self.mean
+            self.mean.add_(w * delta)
+            self.var.copy_((1 - w) * (self.var + w * delta.square()) + w * bv)
+        self.count.add_(1)
+
+    @property
+    def scale(self) -> torch.Tensor:
+        return self.var.clamp_min(self.eps).sqrt()
 
 
 class WhitenedEncoder(nn.Module):
@@ -229,12 +271,38 @@ def _pair_mask(m: int, device) -> torch.Tensor:
     return ~_eye(m, device)
 
 
+def false_negative_mask(digests: torch.Tensor, reference: torch.Tensor | None = None) -> torch.Tensor:
+    """Reference streams that are **not** negatives of an anchor: ``(B, M, N, M)`` bool.
+
+    Entry ``[k, i, n, m]`` is True when stream ``o^m_n`` must leave the denominator of Eq. 2 for
+    anchor ``o^i_k``: it is a duplicate of ``o^m_k`` (a copy of the positive, of the anchor, or of
+    the anchor's other streams), or observation ``n``'s anchor-modality stream ``o^i_n`` is a
+    duplicate of the anchor (then all of ``n``'s streams are as good positives as ``k``'s own).
+    Without a ``reference`` the N observations are the batch itself (``n = k`` is then masked
+    too: it is handled by the own-observation terms).
+
+    Args:
+        digests: ``(B, M)`` stream digests of the anchors' observations
+            (:class:`semi_reward.duplicates.StreamDigest`).
+        reference: ``(R, M)`` digests of the reference observations (``None``: in-batch).
+
+    Example:
+        >>> d = torch.tensor([[1, 7], [1, 8], [2, 7]])   # rows 0, 1 share audio; rows 0, 2 share images
+        >>> false_negative_mask(d)[0, 0].tolist()          # anchor: row 0's stream 0
+        [[True, True], [True, True], [False, True]]
+    """
+    ref = digests if reference is None else reference
+    same = digests[:, None, :] == ref[None, :, :]  # (B, N, M): o^m_n duplicates o^m_k
+    return same[:, None, :, :] | same.transpose(1, 2)[:, :, :, None]
+
+
 def perceptual_losses(
     features: torch.Tensor,
     temperature: float,
     reference: torch.Tensor | None = None,
     include_self: bool = False,
     normalized: bool = False,
+    exclude: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Eq. 2 for every ordered modality pair: ``L[k, i, j] = L(o^i_k, o^j_k)``, shape ``(B, M, M)``.
 
@@ -246,6 +314,8 @@ def perceptual_losses(
             i.e. its N = R + 1 observations are itself and the R reference observations.
         include_self: keep the anchor-with-itself term ``exp(1/tau)`` in the denominator.
         normalized: ``features`` and ``reference`` are already L2-normalised (skips that step).
+        exclude: optional ``(B, M, N, M)`` bool, True for the streams of the other observations
+            that leave the denominator (:func:`false_negative_mask`); N = B in-batch, else R.
 
     The diagonal ``L[k, i, i]`` is 0 (not a pair).
 
@@ -264,11 +334,12 @@ def perceptual_losses(
     if reference is None:
         s = torch.einsum("kif,nmf->kinm", u, u) / temperature  # (B, M, B, M)
         s = s.masked_fill(_eye(b, u.device)[:, None, :, None], float("-inf"))  # keep n != k only
-        cands = torch.cat([own_den, s.reshape(b, m, b * m)], dim=-1)
     else:
         r = reference if normalized else F.normalize(reference, dim=-1)
-        s = (u.reshape(b * m, f) @ r.reshape(-1, f).T).reshape(b, m, -1) / temperature  # (B, M, R*M)
-        cands = torch.cat([own_den, s], dim=-1)
+        s = (u.reshape(b * m, f) @ r.reshape(-1, f).T).reshape(b, m, -1, m) / temperature  # (B, M, R, M)
+    if exclude is not None:
+        s = s.masked_fill(exclude, float("-inf"))
+    cands = torch.cat([own_den, s.reshape(b, m, -1)], dim=-1)
     lse = torch.logsumexp(cands, dim=-1)  # (B, M)
     losses = lse[:, :, None] - own
     return losses.masked_fill(_eye(m, u.device), 0.0)
@@ -283,6 +354,32 @@ def action_incongruity(actions: torch.Tensor) -> torch.Tensor:
     """Eq. 4: ``actions`` ``(S, B, A)`` of ``pi_r`` on the S = 2^M - 1 subsets -> ``(B,)``."""
     mean = actions.mean(dim=0, keepdim=True)
     return (actions - mean).pow(2).sum(-1).mean(0)
+
+
+def retrieval_accuracy(u: torch.Tensor, digests: torch.Tensor | None = None) -> tuple[float, float]:
+    """Cross-modal retrieval in a batch, and its chance level: ``(accuracy, chance)``.
+
+    For every anchor ``o^i_k`` and other modality ``j``, a hit is ``o^j_k`` being more similar to
+    the anchor than every **true negative** ``o^j_n`` (the streams :func:`false_negative_mask`
+    keeps; all ``n != k`` without ``digests``). Chance is the mean of ``1 / (1 + negatives)``
+    over the anchors: ``1/N`` when no stream has a duplicate.
+
+    Args:
+        u: ``(N, M, F)`` L2-normalised features.
+        digests: optional ``(N, M)`` stream digests.
+    """
+    n, m, _ = u.shape
+    sim = torch.einsum("kif,njf->kijn", u, u)  # anchor (k,i) vs modality j of every n
+    own = torch.diagonal(sim, dim1=0, dim2=3).permute(2, 0, 1)  # (N, M, M): sim(o^i_k, o^j_k)
+    if digests is None:
+        negative = ~_eye(n, u.device)[:, None, None, :].expand(n, m, m, n)
+    else:
+        negative = ~false_negative_mask(digests).permute(0, 1, 3, 2)  # (k, i, j, n)
+    best = sim.masked_fill(~negative, float("-inf")).amax(-1)
+    pairs = _pair_mask(m, u.device)
+    hit = (own > best)[:, pairs]
+    chance = 1.0 / (1.0 + negative.sum(-1)[:, pairs].float())
+    return hit.float().mean().item(), chance.mean().item()
 
 
 def _mlp(inp: int, out: int, hidden: int, layers: int = 4) -> nn.Sequential:
@@ -339,10 +436,19 @@ class SEMI(IntrinsicReward):
         policy_hidden: int = 256,
         lag_encoder: bool = False,
         whiten_inputs: bool = True,
+        negatives: str = "distinct",
+        balance_terms: bool = True,
         **kwargs,
     ):
         if not temperature > 0:
             raise ValueError(f"temperature must be > 0, got {temperature!r}")
+        if negatives not in NEGATIVES:
+            raise ValueError(
+                f"negatives must be one of {NEGATIVES} ('distinct': duplicates of the positive or of the "
+                f"anchor leave Eq. 2's denominator; 'literal': the formula as printed), got {negatives!r}"
+            )
+        if not (isinstance(action_weight, (int, float)) and np.isfinite(action_weight) and action_weight >= 0):
+            raise ValueError(f"action_weight (the paper's gamma) must be a finite number >= 0, got {action_weight!r}")
         require_int("sync_every", sync_every, 1)
         self.use_action = bool(use_action)
         self._policy_fn = policy
@@ -361,6 +467,9 @@ class SEMI(IntrinsicReward):
             raise ValueError(f"reference_size must be >= 1, got {self.reference_size}")
         self.reference_size = min(self.reference_size, self.buffer_size)
         self.include_self = bool(include_self)
+        self.negatives = negatives
+        self.balance_terms = bool(balance_terms) and self.use_action
+        self.digest = StreamDigest(observation_space, self.modality_keys)
         self.imitation_weight = float(imitation_weight)
         self.whiten_keys = [k for k, kind in self.modalities.items() if kind in _WHITENED_KINDS] \
             if whiten_inputs else []
@@ -374,6 +483,7 @@ class SEMI(IntrinsicReward):
                 if self.lag_encoder:
                     self.nets["lagged_encoder"] = copy.deepcopy(self.nets["encoder"]).requires_grad_(False)
                 self.nets["lagged_policy"] = copy.deepcopy(self.nets["policy"]).requires_grad_(False)
+                self.nets["term_scale"] = RunningScale(2)
         trained = list(self.nets["encoder"].parameters())
         if self.use_action:
             trained += list(self.nets["policy"].parameters())
@@ -384,8 +494,9 @@ class SEMI(IntrinsicReward):
         self._subset_weights = w / w.sum(1, keepdim=True)  # (S, M): Eq. 3 as a weighted mean
         self._since_sync = 0
         self._ref_feats: torch.Tensor | None = None
+        self._ref_digests: torch.Tensor | None = None
         self._ref_stale = True
-        self._pending_ref: torch.Tensor | None = None
+        self._pending_ref: tuple[torch.Tensor, torch.Tensor] | None = None
 
     # ------------------------------------------------------------------ policy hook
     def set_policy(self, fn: PolicyFn | None) -> None:
@@ -410,34 +521,70 @@ class SEMI(IntrinsicReward):
             self.nets["lagged_policy"].load_state_dict(self.nets["policy"].state_dict())
         self._since_sync = 0
 
+    @torch.no_grad()
+    def alignment_accuracy(self, obs: Mapping[str, np.ndarray], batch_size: int | None = None) -> tuple[float, float]:
+        """Cross-modal retrieval accuracy on observations ``obs`` (e.g. held out), and its chance level.
+
+        The observations are taken in consecutive batches of ``batch_size`` (default the training
+        batch size; a shorter last batch is dropped unless it is the only one) and scored by
+        :func:`retrieval_accuracy` (the metric ``semi/alignment_accuracy`` of training).
+
+        Returns:
+            ``(accuracy, chance)``, both averaged over the batches.
+        """
+        o = validate_observations(obs, self.observation_space, self.modality_keys, "obs", None)
+        n = batch_size_of(o)
+        size = min(int(batch_size or self.batch_size), n)
+        accs, chances = [], []
+        for s in range(0, n - size + 1, size):
+            rows = {k: v[s:s + size] for k, v in o.items()}
+            u = F.normalize(self._features(self._tensors(rows)), dim=-1)
+            acc, chance = retrieval_accuracy(u, self._digests(rows))
+            accs.append(acc)
+            chances.append(chance)
+        return float(np.mean(accs)), float(np.mean(chances))
+
     # ------------------------------------------------------------------ reference batch
+    def _tensors(self, rows: Mapping[str, np.ndarray]) -> dict[str, torch.Tensor]:
+        return {key: torch.as_tensor(v, device=self.device) for key, v in rows.items()}
+
+    def _digests(self, obs: Mapping[str, np.ndarray | torch.Tensor]) -> torch.Tensor | None:
+        """``(B, M)`` stream digests (``None`` with ``negatives="literal"``)."""
+        if self.negatives == "literal":
+            return None
+        cpu = {k: (v.cpu().numpy() if isinstance(v, torch.Tensor) else v) for k, v in obs.items()}
+        return torch.from_numpy(self.digest(cpu)).to(self.device)
+
     def _features(self, obs: Mapping[str, torch.Tensor], encoder: str = "encoder") -> torch.Tensor:
         """``(B, M, F)`` features of raw observations."""
         return self.nets[encoder].stacked(obs)
 
-    def _encode_rows(self, idx) -> torch.Tensor:
+    def _encode_rows(self, idx) -> tuple[torch.Tensor, torch.Tensor | None]:
         rows = self.buffer.get(np.asarray(idx))[self._field]
-        obs = {key: torch.as_tensor(v, device=self.device) for key, v in rows.items()}
         with torch.no_grad():
-            return F.normalize(self._features(obs), dim=-1)
+            return F.normalize(self._features(self._tensors(rows)), dim=-1), self._digests(rows)
 
-    def _reference(self) -> torch.Tensor | None:
-        """The cached reference features ``(R, M, F)``, drawn / extended / refreshed as documented."""
+    def _reference(self) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """The cached reference features ``(R, M, F)`` and digests ``(R, M)``, drawn / extended /
+        refreshed as documented."""
         n = len(self.buffer)
         have = 0 if self._ref_feats is None else self._ref_feats.shape[0]
         fresh = self._ref_feats is not None and not self._ref_stale
         if n == 0 or (fresh and have >= min(self.reference_size, n)):
             # nothing to draw from (e.g. loaded without the buffer): keep the cached batch if any
-            return self._ref_feats
+            return self._ref_feats, self._ref_digests
         if fresh and not self.buffer.full:
             # a short cache holds all rows [0, have) of the (append-only) buffer: add the new rows
-            new = self._encode_rows(np.arange(have, min(n, self.reference_size)))
-            self._ref_feats = torch.cat([self._ref_feats, new], dim=0)
+            feats, digests = self._encode_rows(np.arange(have, min(n, self.reference_size)))
+            self._ref_feats = torch.cat([self._ref_feats, feats], dim=0)
+            if digests is not None:
+                self._ref_digests = torch.cat([self._ref_digests, digests], dim=0)
         else:
             k = min(self.reference_size, n)
-            self._ref_feats = self._encode_rows(torch.randperm(n, generator=self.generator)[:k].numpy())
+            self._ref_feats, self._ref_digests = self._encode_rows(
+                torch.randperm(n, generator=self.generator)[:k].numpy())
         self._ref_stale = False
-        return self._ref_feats
+        return self._ref_feats, self._ref_digests
 
     # ------------------------------------------------------------------ IntrinsicReward hooks
     def _pi_r(self, next_obs: Mapping[str, torch.Tensor], u: torch.Tensor) -> torch.Tensor:
@@ -454,8 +601,12 @@ class SEMI(IntrinsicReward):
 
     def _score(self, obs, actions, next_obs):
         u = F.normalize(self._features(next_obs), dim=-1)
-        ref = self._reference()
-        losses = perceptual_losses(u, self.temperature, ref, self.include_self, normalized=True)
+        ref, ref_digests = self._reference()
+        exclude = None
+        if self.negatives != "literal":
+            digests = self._digests(next_obs)
+            exclude = false_negative_mask(digests, digests if ref is None else ref_digests)
+        losses = perceptual_losses(u, self.temperature, ref, self.include_self, normalized=True, exclude=exclude)
         out = {"perceptual": perceptual_reward(losses)}
         if self.use_action:
             out["action"] = action_incongruity(self._pi_r(next_obs, u))
@@ -464,24 +615,30 @@ class SEMI(IntrinsicReward):
     def _combine(self, components):
         total = components["perceptual"]
         if self.use_action:
+            if self.balance_terms:
+                scale = self.nets["term_scale"].scale
+                return total / scale[0] + self.action_weight * components["action"] / scale[1]
             total = total + self.action_weight * components["action"]
         return total
 
     def _loss(self, batch):
-        feats = self._features(batch[self._field])  # (N, M, F)
-        losses = perceptual_losses(feats, self.temperature, None, self.include_self)
+        obs = batch[self._field]
+        digests = self._digests(obs)
+        exclude = None if digests is None else false_negative_mask(digests)
+        feats = self._features(obs)  # (N, M, F)
+        losses = perceptual_losses(feats, self.temperature, None, self.include_self, exclude=exclude)
         n, m, _ = feats.shape
         pairs = _pair_mask(m, feats.device)
         perceptual = losses[:, pairs].mean()
         with torch.no_grad():
             u = F.normalize(feats.detach(), dim=-1)
-            sim = torch.einsum("kif,njf->kijn", u, u)  # anchor (k,i) vs modality j of every n
-            hit = sim.argmax(-1) == torch.arange(n, device=u.device)[:, None, None]
-            acc = hit[:, pairs].float().mean().item()
+            acc, chance = retrieval_accuracy(u, digests)
+            if self.balance_terms:  # the scales of r^p and r^a on this minibatch (see "Weighing")
+                r_a = action_incongruity(self._pi_r(obs, u))
+                self.nets["term_scale"].update(torch.stack([perceptual_reward(losses.detach()), r_a], dim=1))
         # this minibatch becomes the next reference batch when it is big enough (see docstring)
-        self._pending_ref = u[: self.reference_size]
-        metrics = {"perceptual_loss": perceptual.item(), "alignment_accuracy": acc,
-                   "alignment_chance": 1.0 / n}
+        self._pending_ref = (u[: self.reference_size], None if digests is None else digests[: self.reference_size])
+        metrics = {"perceptual_loss": perceptual.item(), "alignment_accuracy": acc, "alignment_chance": chance}
         loss = perceptual
         if self.use_action and self._policy_fn is None and "actions" in batch:
             masks = random_masks(n, m, self.generator, u.device)
@@ -489,6 +646,8 @@ class SEMI(IntrinsicReward):
             imitation = self.action_codec.imitation_loss(logits, batch["actions"])
             loss = loss + self.imitation_weight * imitation
             metrics["imitation_loss"] = imitation.item()
+        if self.balance_terms:
+            metrics["perceptual_scale"], metrics["action_scale"] = self.nets["term_scale"].scale.tolist()
         metrics["loss"] = loss.item()
         return loss, metrics
 
@@ -500,19 +659,22 @@ class SEMI(IntrinsicReward):
     def _after_update(self) -> None:
         pending, self._pending_ref = self._pending_ref, None
         n = len(self.buffer)
-        if pending is not None and pending.shape[0] >= min(self.reference_size, n) and (
-                pending.shape[0] >= self.reference_size or pending.shape[0] == n):
-            self._ref_feats, self._ref_stale = pending, False
+        if pending is not None and pending[0].shape[0] >= min(self.reference_size, n) and (
+                pending[0].shape[0] >= self.reference_size or pending[0].shape[0] == n):
+            (self._ref_feats, self._ref_digests), self._ref_stale = pending, False
         else:
             self._ref_stale = True
 
     def _extra_state(self) -> dict:
         return {"since_sync": self._since_sync,
                 "ref_feats": None if self._ref_feats is None else self._ref_feats.detach().cpu(),
+                "ref_digests": None if self._ref_digests is None else self._ref_digests.cpu(),
                 "ref_stale": self._ref_stale}
 
     def _load_extra_state(self, state) -> None:
         self._since_sync = int(state.get("since_sync", 0))
-        ref = state.get("ref_feats")
+        ref, digests = state.get("ref_feats"), state.get("ref_digests")
         self._ref_feats = None if ref is None else ref.to(self.device)
-        self._ref_stale = bool(state.get("ref_stale", True))
+        self._ref_digests = None if digests is None else digests.to(self.device)
+        self._ref_stale = bool(state.get("ref_stale", True)) or (
+            self._ref_feats is not None and self._ref_digests is None and self.negatives != "literal")

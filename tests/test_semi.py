@@ -83,7 +83,7 @@ def test_scores_do_not_depend_on_batch_composition():
     part = semi.score(None, None, {k: v[:2] for k, v in probe.items()})
     np.testing.assert_allclose(part["total"], full["total"][:2], rtol=1e-5)
     # the reference batch has a fixed size: N = reference_size + 1 in Eq. 2
-    assert semi._reference().shape == (semi.reference_size, 3, 16)
+    assert semi._reference()[0].shape == (semi.reference_size, 3, 16)
 
 
 def test_empty_buffer_scores_against_own_batch():
@@ -299,7 +299,7 @@ def test_reference_batch_grows_with_buffer_then_follows_training():
     got = semi.score(None, None, probe)["perceptual"]
     ref = semi._ref_feats
     assert ref.shape[0] == 20  # all 10 old rows + the first 10 new ones
-    direct = semi._encode_rows(np.arange(20))
+    direct, _ = semi._encode_rows(np.arange(20))
     dist = torch.cdist(ref.flatten(1), direct.flatten(1))  # same rows, in any order
     assert torch.all(dist.min(0).values < 1e-5) and torch.all(dist.min(1).values < 1e-5)
     u = torch.nn.functional.normalize(semi.nets["encoder"].stacked({k: torch.as_tensor(v) for k, v in probe.items()}), dim=-1)
