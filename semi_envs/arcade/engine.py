@@ -1,4 +1,4 @@
-"""The arcade engine: batch-native games with an event bus, a raster and a per-reset audio synthesizer.
+"""The arcade engine: batch-native games with an event bus, a raster and a sound bank per env.
 
 Every game is written **once, batch-native**: its state is numpy arrays with a leading env
 dimension ``B``, and one ``update`` call advances all ``B`` games by one step. The engine wraps it
@@ -69,19 +69,44 @@ Timing, audio and image
 -----------------------
 * One step lasts :data:`STEP_SECONDS` = 64 ms (15.625 steps per second of game time). Its audio
   window has ``round(sample_rate * 0.064)`` samples: 1024 at the default 16 kHz.
-* At each reset the engine draws, for every sound of the game, a waveform from its
+* The engine draws, for every sound of the game, a waveform from its
   :class:`~semi_envs.arcade.audio.SoundRange` (kind, pitch, sweep, duration, attack, gain, timbre)
-  into a bank ``(B, n_events, window)``. A step's audio is ``clip(counts @ bank, -1, 1)``: every
-  event of the step adds its own sound, starting at the window's first sample and ending inside it;
-  no event means exact silence (zeros), except sustained background sounds a game emits on purpose.
+  into a bank ``(B, n_events, window)`` (the sound design, see below). A step's audio is
+  ``clip(counts @ bank, -1, 1)``: every event of the step adds its own sound, starting at the
+  window's first sample and ending inside it; no event means exact silence (zeros), except
+  sustained background sounds a game emits on purpose.
+* ``sound_design="fixed"`` (default): an env's bank is drawn from a generator derived from the seed
+  sequence of its ``np_random`` (after ``reset(seed=s)``: ``SeedSequence(s, spawn_key=(0x534F554E44,))``),
+  so it is drawn again only when ``np_random`` is replaced: ``reset(seed=...)``, the first reset
+  (seeded or not), or assigning ``env.np_random``. Resets without a seed and autoresets keep each
+  event's sound, so sound and event stay associated across episodes; vector env ``i`` reset with
+  ``seed=s`` has the sounds of the single env reset with ``seed=s + i``. ``sound_design="per_level"``:
+  the bank is drawn again at every reset, from the level generator (between palette and level).
+  The level generator advances the same in both designs (the fixed design skips the sound draws
+  without rendering them), so a seed gives the same palettes, levels and dynamics in both; only
+  the sounds differ. With ``fixed_level=True`` the sounds are the level seed's in both designs.
+* ``incongruity=p`` and ``sound_dropout=q`` (probabilities, ``p + q <= 1``, default 0): every
+  occurrence of an event that has a sound draws ``u`` uniform in [0, 1): ``u < q``: it makes no
+  sound; ``q <= u < q + p``: it makes another of the game's sounds, uniformly among the distinct
+  sounds other than its own (``p > 0`` needs a game with at least two; Paddle has one); else its
+  own. The occurrences are then mixed as above (per sound, at most ``sound_cap`` copies).
+  ``info["incongruent"]`` (``(B,)`` bool in the vector env) is True on the steps whose audio window
+  differs from the congruent one, i.e. whose capped counts per sound changed (a dropped copy hidden
+  by the cap, or two events that trade sounds, leave the audio as it was and are not flagged); it
+  is False at reset and whenever the knob is off. ``info["events"]``/``event_counts`` still name
+  the events that happened. The numbers are SplitMix64 at counter (step, event, occurrence, draw)
+  under a key derived from the env's :meth:`ArcadeGame.rand` stream key: no stream advances, so the
+  game (images, rewards, events, the ``rand`` stream) plays exactly as without the knob, and
+  determinism and the vector-single equality hold; with ``p = q = 0`` nothing is drawn.
 * ``audio_history=None`` (default): ``audio`` has shape ``(window,)``; ``audio_history=K`` (int
   >= 1): shape ``(K, window)``, the last K windows, oldest first, zeros before the episode start
   (``K = 1`` gives ``(1, window)``: the shape rule depends only on whether the option is set).
 * The image is the RGB canvas, resized (nearest neighbour) to ``size``
   (default 64 x 64; any ``(H, W)`` from the native canvas size up to 1024 x 1024).
-* Procedural generation: each reset draws palette, sound bank and level from ``np_random``; with
-  ``fixed_level=True`` they come from a generator seeded with ``level_seed`` instead, so every reset
-  shows the same level and sounds (the dynamics' randomness still follows ``np_random``).
+* Procedural generation: each reset draws palette and level from ``np_random`` (and the sound bank
+  as ``sound_design`` says); with ``fixed_level=True`` palette, sounds and level come from a
+  generator seeded with ``level_seed`` instead, so every reset shows the same level and sounds (the
+  dynamics' randomness still follows ``np_random``).
 
 Example:
     >>> import gymnasium as gym
@@ -95,6 +120,7 @@ Example:
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -105,7 +131,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from semi_envs.arcade.audio import SoundRange, mix_event_major, mix_one, synthesize
+from semi_envs.arcade.audio import SoundRange, mix_event_major, mix_one, skip_sound, synthesize
 from semi_envs.arcade.raster import nearest_index, pack_rgb, random_palette
 
 __all__ = [
@@ -132,7 +158,49 @@ _REWIND = np.arange(_BLOCK + 1, dtype=np.uint64) * _GAMMA  # stream steps back t
 _ACTION_ARRAYS = [np.array([k]) for k in range(64)]
 for _a in _ACTION_ARRAYS:
     _a.flags.writeable = False
-_ENGINE_OPTIONS = ("size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode")
+_ENGINE_OPTIONS = (
+    "size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
+    "sound_design", "incongruity", "sound_dropout",
+)
+SOUND_DESIGNS = ("fixed", "per_level")
+_M64 = (1 << 64) - 1
+_SOUND_KEY = 0x534F554E44  # spawn key of the sound-design generator derived from an env's seed
+_ITAG = 0x494E434F4E475255  # mixed into an env's stream key for the incongruity numbers
+_E_SLOTS, _J_SLOTS = 4096, 65536  # counter layout of the incongruity numbers: (step, event, occurrence, draw)
+
+
+def _mix64_int(z: int) -> int:
+    """The SplitMix64 finalizer on a Python int (the scalar twin of the numpy streams)."""
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _M64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _M64
+    return z ^ (z >> 31)
+
+
+def _unit_int(key: int, ctr: int) -> float:
+    """The uniform in [0, 1) at counter ``ctr`` of the stream keyed ``key`` (Python ints)."""
+    return (_mix64_int((key + ctr * 0x9E3779B97F4A7C15) & _M64) >> 11) * _TO_UNIT
+
+
+def _units(key: np.ndarray, ctr: np.ndarray) -> np.ndarray:
+    """:func:`_unit_int` on uint64 arrays (bit-identical)."""
+    z = key + ctr * _GAMMA
+    z ^= z >> _S30
+    z *= _MIX1
+    z ^= z >> _S27
+    z *= _MIX2
+    z ^= z >> _S31
+    return (z >> _S11) * _TO_UNIT
+
+
+def _check_rate(name: str, value: Any) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(
+            f"{name}={value!r} must be a number in [0, 1] (a probability per event sound), e.g. {name}=0.2"
+        )
+    v = float(value)
+    if not 0.0 <= v <= 1.0:  # NaN fails this too
+        raise ValueError(f"{name}={value!r} must be in [0, 1] (a probability per event sound), e.g. {name}=0.2")
+    return v
 
 
 def _parse_size(size: Any, native: tuple[int, int]) -> tuple[int, int]:
@@ -169,6 +237,8 @@ class ArcadeGame:
         sample_rate: audio samples per second (4,000 to 48,000).
         max_steps: truncate an episode after this many steps (``None``: never; the single env
             leaves this to gymnasium's ``TimeLimit``).
+        incongruity: probability that an event occurrence sounds like another of the game's sounds.
+        sound_dropout: probability that an event occurrence makes no sound.
         **options: game options, see :attr:`option_defaults`.
     """
 
@@ -190,6 +260,8 @@ class ArcadeGame:
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         max_steps: int | None = None,
+        incongruity: float = 0.0,
+        sound_dropout: float = 0.0,
         **options: Any,
     ) -> None:
         name = type(self).__name__
@@ -250,6 +322,37 @@ class ArcadeGame:
                 if snd is not None:
                     self._pool[k, first[snd]] = 1
         self.counts = np.zeros((B, E), np.int64)
+        # The incongruity knob: each event occurrence with a sound is swapped for another sound of
+        # the game (probability p) or dropped (q); the numbers come from _units/_unit_int.
+        self.incongruity = p = _check_rate("incongruity", incongruity)
+        self.sound_dropout = q = _check_rate("sound_dropout", sound_dropout)
+        if p + q > 1.0 + 1e-12:
+            raise ValueError(
+                f"incongruity={incongruity!r} plus sound_dropout={sound_dropout!r} is {p + q:g}: the two "
+                f"are probabilities of one event sound (swapped, dropped, else kept), so their sum must "
+                f"be <= 1; lower one of them"
+            )
+        reps = sorted(first.values())  # one row per distinct sound, in event order
+        if p > 0 and len(reps) < 2:
+            raise ValueError(
+                f"incongruity={incongruity!r} swaps an event's sound for another sound of the game, but "
+                f"{name} has {len(reps)} distinct event sound(s) ({sorted(first)}); use sound_dropout= "
+                f"to silence event sounds instead, or a game with several sounds"
+            )
+        self._perturb = p + q > 0
+        self._pq = q + p  # u < q: dropped; q <= u < q + p: swapped
+        self._others = [[r for r in reps if r != rep] if rep is not None else [] for rep in self._rep]
+        self._rep_arr = np.array([-1 if r is None else r for r in self._rep], np.int64)
+        self._others_tab = np.array(
+            [o if o else [0] * max(len(reps) - 1, 1) for o in self._others], np.int64
+        ).reshape(E, max(len(reps) - 1, 1))
+        self._sounded = np.array([r is not None for r in self._rep], bool)
+        self._to_rep = np.zeros((E, E), np.int64)  # counts @ _to_rep: the congruent counts per sound row
+        for k, r in enumerate(self._rep):
+            if r is not None:
+                self._to_rep[k, r] = 1
+        self.incongruent = np.zeros(B, bool)  # per env: the last step swapped or dropped an event sound
+        self._ikey = np.zeros(B, np.uint64)  # per env: key of its incongruity numbers (set at reset)
         self._count_cols = {e: self.counts[:, k] for e, k in self.event_index.items()}
         self._any_event = False
         self._bank_eb = np.zeros((E, B, L), np.float32)  # event-major storage (fast mixing)
@@ -400,17 +503,34 @@ class ArcadeGame:
         return (z >> _S11) * _TO_UNIT
 
     # ------------------------------------------------------------------ engine
-    def reset_envs(self, envs: Sequence[int], level_rngs: Sequence[np.random.Generator]) -> None:
+    def reset_envs(
+        self,
+        envs: Sequence[int],
+        level_rngs: Sequence[np.random.Generator],
+        sound_rngs: Sequence[np.random.Generator | None] | None = None,
+    ) -> None:
         """Start new episodes in ``envs``: palette, sound bank and level from ``level_rngs``.
 
-        ``self.rngs[i]`` must already hold env ``i``'s dynamics generator.
+        ``self.rngs[i]`` must already hold env ``i``'s dynamics generator. With ``sound_rngs`` (one
+        entry per env of ``envs``) the bank comes from there instead: a generator draws a new bank,
+        ``None`` keeps the env's bank; the level generator then skips the sound draws (it advances
+        as if it had drawn them), so palette and level are the same either way.
         """
         self.audio = self.audio.copy()  # the last observation may still hold the old array
-        for i, rng in zip(envs, level_rngs, strict=True):
+        if sound_rngs is None:
+            sound_rngs = level_rngs
+            skip = False
+        else:
+            skip = True
+            if len(sound_rngs) != len(envs):
+                raise ValueError(f"reset_envs got {len(sound_rngs)} sound generators for {len(envs)} envs")
+        for i, rng, srng in zip(envs, level_rngs, sound_rngs, strict=True):
             self.palettes[i] = self.make_palette(i, rng)
-            waves = {s: synthesize(spec, rng, self.sample_rate, self.window) for s, spec in self.sounds.items()}
-            for k, s in enumerate(self._sound_of):
-                self.bank[i, k] = 0.0 if s is None else waves[s]
+            if skip:
+                for spec in self.sounds.values():
+                    skip_sound(spec, rng, self.sample_rate, self.window)
+            if srng is not None:
+                self._draw_bank(i, srng)
             self.score[i] = 0
             self.lives[i] = self.start_lives
             self.steps[i] = 0
@@ -420,9 +540,17 @@ class ArcadeGame:
             self.audio[i] = 0.0
             if self._hist is not None:
                 self._hist[i] = 0.0
+            self.incongruent[i] = False
             self.generate(i, rng)
-            self._rstate[i] = self.rngs[i].integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)
+            self._rstate[i] = key = self.rngs[i].integers(0, 2**64 - 1, dtype=np.uint64, endpoint=True)
+            self._ikey[i] = _mix64_int(int(key) ^ _ITAG)  # its own numbers: rand's stream is untouched
             self._bptr = _BLOCK  # the block drawn ahead belonged to the old stream
+
+    def _draw_bank(self, i: int, rng: np.random.Generator) -> None:
+        """Draw env ``i``'s sound bank: one waveform per sound of the game, from ``rng``."""
+        waves = {s: synthesize(spec, rng, self.sample_rate, self.window) for s, spec in self.sounds.items()}
+        for k, s in enumerate(self._sound_of):
+            self.bank[i, k] = 0.0 if s is None else waves[s]
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance every env one step; return ``(reward, terminated, truncated)`` arrays of shape ``(B,)``.
@@ -461,7 +589,12 @@ class ArcadeGame:
 
     def _mix_audio(self) -> None:
         """This step's audio (and history) from its event counts; clears :attr:`active`."""
-        if self.num_envs == 1:  # pool and mix with Python scalars (bit-identical to the batched path)
+        if self._perturb:
+            if self.num_envs == 1:
+                self._mix_perturbed_one()
+            else:
+                self._mix_perturbed()
+        elif self.num_envs == 1:  # pool and mix with Python scalars (bit-identical to the batched path)
             row = self.counts[0].tolist()
             self._any_event = any(row)
             pooled = [0] * len(row)
@@ -481,6 +614,77 @@ class ArcadeGame:
             self._hist[:, :-1] = self._hist[:, 1:]
             self._hist[:, -1] = self.audio
         self.active = None
+
+    def _mix_perturbed_one(self) -> None:
+        """:meth:`_mix_perturbed` for the single game, with Python scalars (bit-identical)."""
+        row = self.counts[0].tolist()
+        self._any_event = any(row)
+        pooled = [0] * len(row)
+        congruent = [0] * len(row)
+        odd = False
+        if self._any_event:
+            key, t = self._ikey.item(), self.steps.item()
+            q, pq = self.sound_dropout, self._pq
+            for k, c in enumerate(row):
+                rep = self._rep[k]
+                if not c or rep is None:
+                    continue
+                congruent[rep] += c
+                base = (t * _E_SLOTS + k) * _J_SLOTS
+                for j in range(c):
+                    ctr = (base + j) * 2
+                    u = _unit_int(key, ctr)
+                    if u < pq:
+                        odd = True
+                        if u >= q:  # swapped: another sound of the game, uniformly
+                            others = self._others[k]
+                            n = len(others)
+                            pooled[others[min(int(_unit_int(key, ctr + 1) * n), n - 1)]] += 1
+                    else:
+                        pooled[rep] += 1
+        if odd:  # heard differently? (a copy dropped under the cap, or a trade of sounds, is not)
+            cap = self.sound_cap
+            odd = any(min(a, cap) != min(b, cap) for a, b in zip(pooled, congruent, strict=True))
+        self.incongruent[0] = odd
+        self.audio = mix_one(pooled, self._bank_eb, self.sound_cap)
+
+    def _mix_perturbed(self) -> None:
+        """Mix with the incongruity knob: each event occurrence with a sound draws ``u`` in [0, 1).
+
+        ``u < sound_dropout``: no sound; ``u < sound_dropout + incongruity``: the sound of another
+        of the game's sounds (a second number picks it uniformly); else its own sound. The numbers
+        are SplitMix64 of the env's key at counter (step, event, occurrence, draw): no stream
+        advances, so the game plays exactly as without the knob.
+        """
+        counts = self.counts
+        B, E = counts.shape
+        self._any_event = bool(np.count_nonzero(counts))
+        self.incongruent.fill(False)
+        if not self._any_event:
+            self.audio = np.zeros((B, self.window), np.float32)
+            return
+        sounded = counts * self._sounded
+        b, e = np.nonzero(sounded)
+        c = sounded[b, e]
+        bo, eo = np.repeat(b, c), np.repeat(e, c)
+        j = np.arange(len(bo)) - np.repeat(np.cumsum(c) - c, c)
+        ctr = ((self.steps[bo].astype(np.uint64) * _E_SLOTS + eo.astype(np.uint64)) * _J_SLOTS + j.astype(np.uint64)) * 2
+        key = self._ikey[bo]
+        u = _units(key, ctr)
+        odd = u < self._pq
+        keep = u >= self.sound_dropout
+        target = self._rep_arr[eo]
+        swap = odd & keep
+        if np.count_nonzero(swap):
+            n = self._others_tab.shape[1]
+            pick = np.minimum((_units(key[swap], ctr[swap] + 1) * n).astype(np.int64), n - 1)
+            target[swap] = self._others_tab[eo[swap], pick]
+        pooled = np.bincount(bo[keep] * E + target[keep], minlength=B * E).reshape(B, E)
+        if np.count_nonzero(odd):
+            cap = self.sound_cap
+            heard = np.minimum(pooled, cap) != np.minimum(counts @ self._to_rep, cap)
+            self.incongruent[:] = heard.any(1)
+        self.audio = mix_event_major(pooled, self._bank_eb, self.sound_cap)
 
     def frame(self) -> np.ndarray:
         """Draw and return a new ``(B, h, w, 3)`` uint8 RGB canvas at native resolution."""
@@ -539,11 +743,31 @@ def _level_rng(fixed_level: bool, level_seed: int, rng: np.random.Generator) -> 
     return np.random.default_rng(level_seed) if fixed_level else rng
 
 
-def _check_level_args(fixed_level: Any, level_seed: Any) -> None:
+def _check_level_args(fixed_level: Any, level_seed: Any, sound_design: Any = "fixed") -> None:
     if not isinstance(fixed_level, (bool, np.bool_)):
         raise TypeError(f"fixed_level={fixed_level!r} must be True or False (pick the level with level_seed=)")
     if not isinstance(level_seed, (int, np.integer)) or isinstance(level_seed, bool) or level_seed < 0:
         raise ValueError(f"level_seed={level_seed!r} must be an int >= 0")
+    if not isinstance(sound_design, str) or sound_design not in SOUND_DESIGNS:
+        raise ValueError(
+            f"sound_design={sound_design!r} is not one of {list(SOUND_DESIGNS)}: 'fixed' (default) keeps "
+            f"each event's sound across resets (drawn again when reset gets a seed), 'per_level' draws "
+            f"new sounds at every reset"
+        )
+
+
+def _sound_rng(rng: np.random.Generator) -> np.random.Generator:
+    """The generator of the fixed sound design that belongs to an env's ``np_random``.
+
+    A child of the generator's seed sequence (for ``reset(seed=s)``: ``SeedSequence(s,
+    spawn_key=(_SOUND_KEY,))``); ``rng`` itself does not advance.
+    """
+    ss = getattr(rng.bit_generator, "seed_seq", None)
+    if isinstance(ss, np.random.SeedSequence):
+        return np.random.default_rng(
+            np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, _SOUND_KEY), pool_size=ss.pool_size)
+        )
+    return np.random.default_rng(copy.deepcopy(rng).integers(2**63))  # no seed sequence: from its state
 
 
 class ArcadeEnv(gym.Env):
@@ -558,6 +782,12 @@ class ArcadeEnv(gym.Env):
         sample_rate: audio samples per second (default 16,000; the window is 64 ms).
         fixed_level: draw the same level, palette and sounds at every reset.
         level_seed: the seed of that fixed level.
+        sound_design: ``"fixed"`` (default): each event's sound is drawn when a seed is given (or
+            at the first reset) and kept across resets; ``"per_level"``: drawn again at every reset.
+        incongruity: probability in [0, 1] that an event occurrence sounds like another of the
+            game's sounds (default 0).
+        sound_dropout: probability in [0, 1] that an event occurrence makes no sound (default 0;
+            ``incongruity + sound_dropout <= 1``).
         **options: game options.
 
     Example:
@@ -566,7 +796,7 @@ class ArcadeEnv(gym.Env):
         >>> env = gym.make("SEMI/Paddle-AV-v0", size=84, audio_history=5)
         >>> obs, info = env.reset(seed=0)
         >>> obs["image"].shape, obs["audio"].shape, sorted(info)
-        ((84, 84, 3), (5, 1024), ['events', 'lives', 'score'])
+        ((84, 84, 3), (5, 1024), ['events', 'incongruent', 'lives', 'score'])
     """
 
     game_class: ClassVar[type[ArcadeGame]]
@@ -586,35 +816,58 @@ class ArcadeEnv(gym.Env):
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
         level_seed: int = 0,
+        sound_design: str = "fixed",
+        incongruity: float = 0.0,
+        sound_dropout: float = 0.0,
         **options: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
-        _check_level_args(fixed_level, level_seed)
+        _check_level_args(fixed_level, level_seed, sound_design)
         self.game = self.game_class(
-            1, size=size, audio_history=audio_history, sample_rate=sample_rate, **options
+            1,
+            size=size,
+            audio_history=audio_history,
+            sample_rate=sample_rate,
+            incongruity=incongruity,
+            sound_dropout=sound_dropout,
+            **options,
         )
         self.render_mode = render_mode
         self.fixed_level = bool(fixed_level)
         self.level_seed = int(level_seed)
+        self.sound_design = sound_design
+        self._perturb = self.game._perturb
+        self._sound_source: np.random.Generator | None = None  # the np_random the bank was drawn for
         self.observation_space = self.game.single_observation_space()
         self.action_space = spaces.Discrete(len(self.game_class.actions))
         self._n_actions = len(self.game_class.actions)
         self._needs_reset = True
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start a new episode (new level and sounds unless ``fixed_level``)."""
+        """Start a new episode (new level unless ``fixed_level``; new sounds as ``sound_design`` says)."""
         super().reset(seed=seed)
         _check_options(type(self).__name__, options, ())
-        self.game.rngs[0] = self.np_random
-        self.game.reset_envs([0], [_level_rng(self.fixed_level, self.level_seed, self.np_random)])
+        rng = self.np_random
+        self.game.rngs[0] = rng
+        sounds = None
+        if self.sound_design == "fixed" and not self.fixed_level:
+            sounds = [None]  # keep the bank, unless np_random is new (a seed, the first reset)
+            if rng is not self._sound_source:
+                sounds, self._sound_source = [_sound_rng(rng)], rng
+        self.game.reset_envs([0], [_level_rng(self.fixed_level, self.level_seed, rng)], sounds)
         self._needs_reset = False
         obs = self.game.observe()
         return {"image": obs["image"][0], "audio": obs["audio"][0]}, self._info()
 
     def _info(self) -> dict[str, Any]:
         g = self.game
-        return {"score": int(g.score[0]), "lives": int(g.lives[0]), "events": g.event_names(0)}
+        return {
+            "score": int(g.score[0]),
+            "lives": int(g.lives[0]),
+            "events": g.event_names(0),
+            "incongruent": bool(g.incongruent[0]),
+        }
 
     def step(self, action: Any):
         """Advance one step; the reward is the change of score."""
@@ -638,7 +891,12 @@ class ArcadeEnv(gym.Env):
             reward,
             terminated,
             truncated,
-            {"score": g.score.item(), "lives": g.lives.item(), "events": g.event_names(0)},
+            {
+                "score": g.score.item(),
+                "lives": g.lives.item(),
+                "events": g.event_names(0),
+                "incongruent": self._perturb and g.incongruent.item(),
+            },
         )
 
     def render(self) -> np.ndarray | None:
@@ -661,15 +919,16 @@ class ArcadeVectorEnv(VectorEnv):
       one in ``infos["final_obs"]`` (object array, ``None`` elsewhere) and ``infos["final_info"]``;
     * ``DISABLED``: no autoreset; call ``reset(options={"reset_mask": mask})``.
 
-    infos: ``score``, ``lives`` (``(B,)`` int), ``event_counts`` ``(B, n_events)`` and ``events``
-    (object array of name lists), each with its ``_key`` mask.
+    infos: ``score``, ``lives`` (``(B,)`` int), ``event_counts`` ``(B, n_events)``, ``events``
+    (object array of name lists) and ``incongruent`` (``(B,)`` bool), each with its ``_key`` mask.
 
     Args:
         num_envs: number of envs.
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns a tuple of frames).
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its string value.
         max_episode_steps: truncate episodes after this many steps (taken from the registration).
-        **kwargs: as for the single env (size, audio_history, sample_rate, fixed_level, level_seed, options).
+        **kwargs: as for the single env (size, audio_history, sample_rate, fixed_level, level_seed,
+            sound_design, incongruity, sound_dropout, game options).
 
     Example:
         >>> import gymnasium as gym
@@ -703,6 +962,9 @@ class ArcadeVectorEnv(VectorEnv):
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
         level_seed: int = 0,
+        sound_design: str = "fixed",
+        incongruity: float = 0.0,
+        sound_dropout: float = 0.0,
         **options: Any,
     ) -> None:
         if render_mode is not None and render_mode != "rgb_array":
@@ -713,25 +975,29 @@ class ArcadeVectorEnv(VectorEnv):
             raise ValueError(
                 f"autoreset_mode={autoreset_mode!r} is not one of {[m.value for m in AutoresetMode]}"
             ) from None
-        _check_level_args(fixed_level, level_seed)
+        _check_level_args(fixed_level, level_seed, sound_design)
         self.game = self.game_class(
             num_envs,
             size=size,
             audio_history=audio_history,
             sample_rate=sample_rate,
             max_steps=max_episode_steps,
+            incongruity=incongruity,
+            sound_dropout=sound_dropout,
             **options,
         )
         self.num_envs = self.game.num_envs
         self.render_mode = render_mode
         self.fixed_level = bool(fixed_level)
         self.level_seed = int(level_seed)
+        self.sound_design = sound_design
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.single_observation_space = self.game.single_observation_space()
         self.single_action_space = spaces.Discrete(len(self.game_class.actions))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator] | None = None
+        self._sound_src: list[np.random.Generator | None] = [None] * self.num_envs  # see ArcadeEnv.reset
         self._autoreset = np.zeros(self.num_envs, bool)
         self._all = np.ones(self.num_envs, bool)
         self._needs_reset = True
@@ -769,9 +1035,20 @@ class ArcadeVectorEnv(VectorEnv):
 
     def _reset_envs(self, envs: np.ndarray) -> None:
         assert self._rngs is not None
+        sounds = None
+        if self.sound_design == "fixed" and not self.fixed_level:
+            sounds = []
+            for i in envs:
+                rng = self._rngs[i]
+                if rng is self._sound_src[i]:
+                    sounds.append(None)  # kept: no new seed since the bank was drawn
+                else:
+                    sounds.append(_sound_rng(rng))
+                    self._sound_src[i] = rng
         self.game.reset_envs(
             envs.tolist(),
             [_level_rng(self.fixed_level, self.level_seed, self._rngs[i]) for i in envs],
+            sounds,
         )
 
     def _infos(self, envs: np.ndarray | None = None) -> dict[str, Any]:
@@ -787,6 +1064,8 @@ class ArcadeVectorEnv(VectorEnv):
             "_event_counts": mask,
             "events": names,
             "_events": mask,
+            "incongruent": g.incongruent.copy(),
+            "_incongruent": mask,
         }
 
     def step(self, actions: Any):
