@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# Idempotent set-up on a fresh Debian machine: system GL libraries for headless MuJoCo,
-# a virtual environment in .venv with the CPU torch wheel, and the project with all extras.
+# Idempotent set-up on a fresh Debian machine: system GL libraries for headless MuJoCo, OpenAL for
+# ViZDoom's sound, a virtual environment in .venv with the CPU torch wheel, and the project with
+# all extras.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV="${SEMI_VENV:-.venv}"
 
 need_apt=()
-for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg; do
+for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg libopenal1; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_apt+=("$pkg")
 done
 if [ ${#need_apt[@]} -gt 0 ]; then
