@@ -421,7 +421,15 @@ class IntrinsicReward(abc.ABC):
         return self._train(steps, self._round_rows() if self.train_on == "new" else None)
 
     def _train(self, steps: int, rows: np.ndarray | None, context: Any = None, on_scores=None) -> dict[str, float]:
-        """``steps`` gradient steps on minibatches from the buffer (``rows``: an epoch over them)."""
+        """``steps`` gradient steps on minibatches from the buffer (``rows``: an epoch over them).
+
+        Gradients are switched on here: torchrl's collectors and skrl's trainers step envs under
+        ``torch.no_grad()`` or ``torch.inference_mode()``, and the reward trains inside ``env.step``.
+        """
+        with torch.inference_mode(False), torch.enable_grad():
+            return self._train_steps(steps, rows, context, on_scores)
+
+    def _train_steps(self, steps: int, rows: np.ndarray | None, context: Any, on_scores) -> dict[str, float]:
         if rows is not None:
             batches = self._epoch_batches(rows, steps, context)
             position = {int(r): i for i, r in enumerate(rows)}

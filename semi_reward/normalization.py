@@ -1,32 +1,44 @@
-"""Intrinsic reward normalization: divide by a running std of discounted intrinsic returns.
+"""Intrinsic reward normalization: divide by a running scale of discounted intrinsic returns.
 
 As in RND (Burda et al. 2019) and the audio-curiosity peers: every env keeps a discounted return
 of its intrinsic rewards, filtered **forward in time**, ``R_t = gamma * R_{t-1} + r_t``, that is
 **non-episodic** (never reset at episode ends: the intrinsic return flows across episodes), and the
-reward is divided by the running standard deviation of those returns pooled over all envs and all
-steps so far. The mean is not subtracted (the sign and the zero of the reward are kept).
+reward is divided by a running statistic of those returns pooled over all envs and all steps so
+far. The mean is not subtracted (the sign and the zero of the reward are kept).
 
-Details chosen here: statistics are exact running moments (Chan et al. parallel update, float64),
-starting empty. Early on the spread of the returns says little (all envs start alike: after one
-step of 8 fresh envs the returns may agree to 3 digits, and dividing by their std would give
-rewards in the thousands), so while fewer than ``warmup`` returns (default 64) have been seen the
-divisor is ``max(std, |mean|)``, which keeps the first rewards of order 1; afterwards it is the
-std (floored at ``epsilon``). ``clip`` (default ``None``) optionally clips the normalized reward
-to ``[-clip, clip]``. Envs
-masked out of a step (the fake transition of a ``NEXT_STEP`` autoreset) neither update their
-return nor the statistics.
+Which statistic (``statistic=``):
+
+* ``"rms"`` (default): ``(1 - gamma) * sqrt(mean(R^2))``, the root mean square of the returns
+  scaled to a per-step reward, where each return enters bias-corrected, ``R_t / (1 - gamma^n)``
+  after ``n`` rewards (as Adam corrects its moments: a young return has not built up yet). A
+  reward that stays constant normalizes to exactly 1 from its first step to its last; a reward
+  scaled by ``c > 0`` normalizes to the same values.
+* ``"std"``: the standard deviation of the returns (RND's choice). It shrinks toward zero once a
+  reward stops varying, so the normalized reward of a stalled model grows without bound as the
+  run goes on: measured on Paddle with SEMI's encoders at chance, the mean normalized reward rose
+  from 0.043 to 0.194 over 120k steps while the raw reward stayed flat. Kept for comparison. Early
+  on the spread of the returns says little (all envs start alike), so while fewer than
+  ``warmup`` returns (default 64) have been seen its divisor is ``max(std, |mean|)``.
+
+Statistics are exact running moments (Chan et al. parallel update, float64), starting empty;
+the divisor is floored at ``epsilon``. ``clip`` (default ``None``) optionally clips the
+normalized reward to ``[-clip, clip]``. Envs masked out of a step (the fake transition of a
+``NEXT_STEP`` autoreset) neither update their return nor the statistics.
 
 Example:
     >>> import numpy as np
     >>> norm = RewardNormalizer(num_envs=2, gamma=0.5)
-    >>> out = norm(np.array([1.0, 2.0]))      # returns [1, 2]: std 0.5, mean 1.5 (warm-up)
+    >>> out = norm(np.array([1.0, 2.0]))      # corrected returns [2, 4]: rms 3.16, times 1 - gamma
     >>> [round(float(x), 4) for x in out]
-    [0.6667, 1.3333]
+    [0.6325, 1.2649]
     >>> norm.returns.tolist()
     [1.0, 2.0]
     >>> out = norm(np.array([1.0, 1.0]), mask=np.array([True, False]))
     >>> norm.returns.tolist()                 # env 1 masked: its return is untouched
     [1.5, 2.0]
+    >>> steady = RewardNormalizer(num_envs=1, gamma=0.9)
+    >>> [round(float(steady(np.array([3.0]))[0]), 6) for _ in range(3)]   # a constant reward stays 1
+    [1.0, 1.0, 1.0]
 """
 
 from __future__ import annotations
@@ -35,7 +47,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["RunningMeanStd", "RewardNormalizer"]
+__all__ = ["RunningMeanStd", "RewardNormalizer", "STATISTICS"]
+
+#: the values of :class:`RewardNormalizer`'s ``statistic``
+STATISTICS = ("rms", "std")
 
 
 class RunningMeanStd:
@@ -78,19 +93,26 @@ class RewardNormalizer:
         gamma: discount of the return filter.
         epsilon: floor of the std.
         clip: optional clip of the normalized reward.
-        warmup: returns seen before the divisor is the plain std (see the module docstring).
+        warmup: ``statistic="std"``: returns seen before the divisor is the plain std.
+        statistic: ``"rms"`` (default) or ``"std"`` (see the module docstring).
     """
 
     def __init__(self, num_envs: int = 1, gamma: float = 0.99, epsilon: float = 1e-8, clip: float | None = None,
-                 warmup: int = 64):
+                 warmup: int = 64, statistic: str = "rms"):
         if not 0.0 <= gamma < 1.0:
             raise ValueError(f"normalization gamma must lie in [0, 1), got {gamma!r}")
+        if statistic not in STATISTICS:
+            raise ValueError(f"statistic must be one of {STATISTICS}, got {statistic!r}")
+        if clip is not None and not (np.isfinite(clip) and clip > 0):
+            raise ValueError(f"clip must be a finite number > 0 (or None for no clipping), got {clip!r}")
+        self.statistic = statistic
         self.num_envs = int(num_envs)
         self.gamma = float(gamma)
         self.epsilon = float(epsilon)
         self.clip = clip
         self.warmup = int(warmup)
         self.returns = np.zeros(self.num_envs, dtype=np.float64)
+        self.steps = np.zeros(self.num_envs, dtype=np.int64)  # rewards each env's return has taken in
         self.rms = RunningMeanStd()
 
     @property
@@ -98,6 +120,8 @@ class RewardNormalizer:
         """The current divisor."""
         if self.rms.count == 0:
             return 1.0
+        if self.statistic == "rms":
+            return max((1.0 - self.gamma) * float(np.sqrt(self.rms.var + self.rms.mean**2)), self.epsilon)
         s = self.rms.std
         if self.rms.count < self.warmup:
             s = max(s, abs(self.rms.mean))
@@ -109,17 +133,26 @@ class RewardNormalizer:
         m = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(self.num_envs)
         if update and m.any():
             self.returns[m] = self.gamma * self.returns[m] + r[m]
-            self.rms.update(self.returns[m])
+            self.steps[m] += 1
+            if self.statistic == "rms":  # bias-corrected: a young return has not built up yet
+                self.rms.update(self.returns[m] / (1.0 - self.gamma ** np.minimum(self.steps[m], 10**6)))
+            else:
+                self.rms.update(self.returns[m])
         out = np.where(m, r / self.scale, 0.0)
         if self.clip is not None:
             out = np.clip(out, -self.clip, self.clip)
         return out.astype(np.float32)
 
     def state_dict(self) -> dict:
-        return {"returns": self.returns.copy(), "rms": self.rms.state_dict(), "gamma": self.gamma}
+        return {"returns": self.returns.copy(), "steps": self.steps.copy(), "rms": self.rms.state_dict(),
+                "gamma": self.gamma, "statistic": self.statistic}
 
     def load_state_dict(self, state: Mapping) -> None:
         """Restore; saved for a different number of envs, the std is kept and returns restart at 0."""
         returns = np.asarray(state["returns"], dtype=np.float64)
         self.rms.load_state_dict(state["rms"])
-        self.returns = returns.copy() if returns.shape == self.returns.shape else np.zeros(self.num_envs)
+        same = returns.shape == self.returns.shape
+        self.returns = returns.copy() if same else np.zeros(self.num_envs)
+        # files from before the step count: their returns are taken as built up
+        steps = np.asarray(state.get("steps", np.full(returns.shape, 10**6)), dtype=np.int64)
+        self.steps = steps.copy() if same else np.zeros(self.num_envs, np.int64)

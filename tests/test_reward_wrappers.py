@@ -64,18 +64,35 @@ def assert_real_transitions(pairs):
 
 # ------------------------------------------------------------------ normalizer
 @given(gamma=st.floats(0.0, 0.99), rewards=st.lists(st.lists(st.floats(0.0, 10.0), min_size=2, max_size=2),
-                                                    min_size=1, max_size=40))
-def test_normalizer_forward_filter_by_hand(gamma, rewards):
+                                                    min_size=1, max_size=40), statistic=st.sampled_from(["rms", "std"]))
+def test_normalizer_forward_filter_by_hand(gamma, rewards, statistic):
     r = np.array(rewards)
-    norm = RewardNormalizer(2, gamma)
-    returns, seen = np.zeros(2), []
-    for row in r:
+    norm = RewardNormalizer(2, gamma, statistic=statistic)
+    returns, seen, corrected = np.zeros(2), [], []
+    for t, row in enumerate(r, start=1):
         out = norm(row)
         returns = gamma * returns + row  # forward in time, never reset
         seen += list(returns)
-        scale = np.std(seen) if len(seen) >= 64 else max(np.std(seen), abs(np.mean(seen)))
+        corrected += list(returns / (1 - gamma**t))
+        if statistic == "rms":
+            scale = (1 - gamma) * np.sqrt(np.mean(np.square(corrected)))
+        else:
+            scale = np.std(seen) if len(seen) >= 64 else max(np.std(seen), abs(np.mean(seen)))
         np.testing.assert_allclose(out, row / max(scale, 1e-8), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(norm.returns, returns)
+
+
+@given(level=st.floats(0.01, 100.0))
+def test_normalizer_keeps_a_constant_reward_constant(level):
+    """A stalled reward (constant raw value) must not turn into a growing normalized one."""
+    rms, std = RewardNormalizer(4, 0.99), RewardNormalizer(4, 0.99, statistic="std")
+    r = np.full(4, level)
+    outs = {"rms": [], "std": []}
+    for _ in range(3000):
+        outs["rms"].append(float(rms(r).mean()))
+        outs["std"].append(float(std(r).mean()))
+    np.testing.assert_allclose(outs["rms"], 1.0, rtol=1e-6)
+    assert np.mean(outs["std"][-100:]) > 1.3 * np.mean(outs["std"][1000:1100])  # RND's std drifts upward
 
 
 def test_normalizer_mask_and_frozen():
@@ -83,7 +100,7 @@ def test_normalizer_mask_and_frozen():
     norm(np.array([1.0, 5.0]))
     norm(np.array([2.0, 1.0]))
     state = norm.state_dict()
-    out = norm(np.array([100.0, 7.0]), mask=np.array([False, True]), update=False)
+    out = norm(np.array([100.0, 70.0]), mask=np.array([False, True]), update=False)
     assert out[0] == 0.0 and out[1] == pytest.approx(3.0)  # clipped
     assert norm.state_dict()["rms"] == state["rms"]
     with pytest.raises(ValueError, match="gamma"):

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from semi_reward import SEMI, IntrinsicReward, VectorIntrinsicRewardWrapper
 from semi_reward.fusion import fuse
-from semi_reward.semi import action_incongruity, perceptual_losses, perceptual_reward
+from semi_reward.semi import action_incongruity, false_negative_mask, perceptual_losses, perceptual_reward
 
 SMALL = {"feature_dim": 16, "batch_size": 16, "learning_starts": 16, "train_freq": 16, "buffer_size": 500}
 
@@ -299,11 +299,13 @@ def test_reference_batch_grows_with_buffer_then_follows_training():
     got = semi.score(None, None, probe)["perceptual"]
     ref = semi._ref_feats
     assert ref.shape[0] == 20  # all 10 old rows + the first 10 new ones
-    direct, _ = semi._encode_rows(np.arange(20))
+    direct, direct_digests = semi._encode_rows(np.arange(20))
     dist = torch.cdist(ref.flatten(1), direct.flatten(1))  # same rows, in any order
     assert torch.all(dist.min(0).values < 1e-5) and torch.all(dist.min(1).values < 1e-5)
     u = torch.nn.functional.normalize(semi.nets["encoder"].stacked({k: torch.as_tensor(v) for k, v in probe.items()}), dim=-1)
-    want = perceptual_reward(perceptual_losses(u, semi.temperature, direct)).detach().numpy()
+    exclude = false_negative_mask(semi._digests(probe), direct_digests)  # same cells: identical images
+    assert exclude.any()
+    want = perceptual_reward(perceptual_losses(u, semi.temperature, direct, exclude=exclude)).detach().numpy()
     np.testing.assert_allclose(got, want, rtol=1e-5)
     semi.update(1)  # the reference becomes the last minibatch (20 of its 21 rows)
     assert semi._ref_feats.shape[0] == 20 and not semi._ref_stale
