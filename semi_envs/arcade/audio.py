@@ -1,8 +1,9 @@
-"""Audio synthesizer of the arcade engine: per-event sound design drawn at reset, mixed per step.
+"""Audio synthesizer of the arcade engine: per-event sound design drawn per env, mixed per step.
 
 A game names its sounds and gives, for each, a :class:`SoundRange`: the *ranges* its sound design
-is drawn from (kind, pitch, sweep, duration, attack, gain, partials). At every reset the engine draws
-one concrete waveform per sound and environment (:func:`synthesize`) and stores them in a bank of
+is drawn from (kind, pitch, sweep, duration, attack, gain, partials). The engine draws one concrete
+waveform per sound and environment (:func:`synthesize`; per seed, or at every reset with
+``sound_design="per_level"``, see :mod:`semi_envs.arcade.engine`) and stores them in a bank of
 shape ``(num_envs, n_events, window)``; a step's audio is then a single batched matrix product of the
 step's event counts with that bank (:func:`mix`), clipped to ``[-1, 1]``. No synthesis happens while
 stepping, so audio costs a few microseconds a step.
@@ -40,7 +41,7 @@ SOUND_KINDS = ("tone", "square", "chirp", "noise", "click")
 
 @dataclass(frozen=True)
 class SoundRange:
-    """Ranges from which one event type's sound is drawn at every reset (uniform within each range).
+    """Ranges from which one event type's sound is drawn for each env (uniform within each range).
 
     Attributes:
         kinds: the waveform kinds to choose among (see the module docstring).

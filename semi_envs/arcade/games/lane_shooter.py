@@ -6,7 +6,7 @@ them, a shot bounces off). Whatever reaches the ship in its beam costs a life. D
 sector's quota of saucers clears the sector: a bonus, and the next sector is faster.
 
 This is the paper's **"constant sound pattern"** failure mode: whenever the ship moves, a
-sustained engine hum (drawn at each reset) fills the whole step window, whatever else happens, so
+sustained engine hum (drawn per seed) fills the whole step window, whatever else happens, so
 most of the audio says "the agent moved" rather than what happened. Apart from the hum, every
 event has its own sound and a step without an event or a move is silent.
 
@@ -59,8 +59,8 @@ _SHIP_DX = lane_x(np.arange(N_LANES), SHIP_Y + 1)
 class LaneShooterGame(ArcadeGame):
     """Batch-native lane shooter (see the module docstring).
 
-    Generation parameters drawn at each reset (per env): palette; every event's sound (the engine
-    hum is a sustained low tone or square wave, 60-220 Hz, gain 0.15-0.3; the others within the
+    Generation parameters drawn at each reset (per env): palette; every event's sound (per seed
+    unless ``sound_design="per_level"``; the engine hum is a sustained low tone or square wave, 60-220 Hz, gain 0.15-0.3; the others within the
     ranges of :attr:`sounds`); hop speed 0.20-0.34 beams/step; enemy speed 0.35-0.6 px/step at the
     horizon (faster as they come near); spawn rate ``r`` 0.02-0.05 per slot and step (when an enemy
     appears, the wait for the next is drawn uniform in ``[1, 1 + 2 / (3 r)]`` steps), the first after
