@@ -203,7 +203,7 @@ class RunningScale(nn.Module):
         [1.0, 0.01]
     """
 
-    def __init__(self, k: int, decay: float = 0.99, eps: float = 1e-8):
+    def __init__(self, k: int, decay: float = 0.9, eps: float = 1e-8):
         super().__init__()
         self.decay, self.eps = float(decay), float(eps)
         self.register_buffer("mean", torch.zeros(k))

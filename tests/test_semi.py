@@ -369,3 +369,100 @@ def test_semi_envs_families(env_id):
             w.reset()
     assert semi.num_updates >= 2
     env.close()
+
+
+# ------------------------------------------------------------------ false negatives (duplicates)
+@given(d=st.lists(st.lists(st.integers(0, 2), min_size=2, max_size=3).map(tuple), min_size=2, max_size=6),
+       use_ref=st.booleans())
+def test_false_negative_mask_matches_the_rule(d, use_ref):
+    m = min(len(row) for row in d)
+    digests = torch.tensor([row[:m] for row in d])
+    ref = torch.flip(digests, [0]) if use_ref else None
+    got = false_negative_mask(digests, ref).numpy()
+    other = digests if ref is None else ref
+    for k, i, n, mm in itertools.product(range(len(digests)), range(m), range(len(other)), range(m)):
+        copy_of_own = bool(other[n, mm] == digests[k, mm])      # a copy of o^m_k (positive, anchor, ...)
+        anchor_twin = bool(other[n, i] == digests[k, i])        # n's anchor-modality stream copies the anchor
+        assert got[k, i, n, mm] == (copy_of_own or anchor_twin)
+
+
+@given(seed=st.integers(0, 2**16), use_ref=st.booleans())
+def test_eq2_with_excluded_streams_matches_hand_computation(seed, use_ref):
+    rng = np.random.default_rng(seed)
+    f = rng.standard_normal((3, 2, 4))
+    ref = rng.standard_normal((4, 2, 4)) if use_ref else None
+    n_other = 4 if use_ref else 3
+    exclude = rng.random((3, 2, n_other, 2)) < 0.4
+    got = perceptual_losses(torch.tensor(f), 0.5, None if ref is None else torch.tensor(ref),
+                            exclude=torch.tensor(exclude)).numpy()
+    other = f if ref is None else ref
+    for k, i in itertools.product(range(3), range(2)):
+        j = 1 - i
+        den = math.exp(cos(f[k, i], f[k, j]) / 0.5)  # the positive (own observation, m != i)
+        for n, mm in itertools.product(range(n_other), range(2)):
+            if (ref is None and n == k) or exclude[k, i, n, mm]:
+                continue
+            den += math.exp(cos(f[k, i], other[n, mm]) / 0.5)
+        assert got[k, i, j] == pytest.approx(-math.log(math.exp(cos(f[k, i], f[k, j]) / 0.5) / den), rel=1e-6)
+
+
+SOUNDING = {3: 9.0, 6: 17.0, 12: 29.0}  # the only cells that make a sound (an exact tone each)
+
+
+def sparse_sound_batch(cells):
+    """Grid cells seen as a lit block; heard only in SOUNDING cells, silence (exact zeros) elsewhere."""
+    img = np.zeros((len(cells), 16, 16, 3), np.uint8)
+    aud = np.zeros((len(cells), 256), np.float32)
+    t = np.arange(256) / 256
+    for n, c in enumerate(cells):
+        r, col = divmod(int(c), 4)
+        img[n, 4 * r:4 * r + 4, 4 * col:4 * col + 4] = (255, 200, 50)
+        if c in SOUNDING:
+            aud[n] = 0.8 * np.sin(2 * np.pi * SOUNDING[c] * t)
+    return {"image": img, "audio": aud}
+
+
+@pytest.mark.parametrize("negatives", ["distinct", "literal"])
+def test_rare_sounds_score_above_common_silence_only_without_false_negatives(negatives):
+    """Eq. 2 read literally counts every copy of the silent window as a negative of a silent step,
+    so common silent states score highest; with duplicates out of the denominator they do not."""
+    from semi_gym.probe import auc
+
+    space = spaces.Dict({"image": spaces.Box(0, 255, (16, 16, 3), np.uint8),
+                         "audio": spaces.Box(-1.0, 1.0, (256,), np.float32)})
+    semi = SEMI(space, spaces.Discrete(5), use_action=False, feature_dim=32, batch_size=64, learning_starts=64,
+                train_freq=64, buffer_size=2000, seed=0, negatives=negatives)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        semi.observe(None, None, sparse_sound_batch(rng.integers(0, 16, 64)))
+    cells = rng.integers(0, 16, 512)
+    score = semi.score(None, None, sparse_sound_batch(cells))["perceptual"]
+    sounding = np.isin(cells, list(SOUNDING))
+    if negatives == "distinct":
+        assert auc(score, sounding) > 0.6
+        assert semi.metrics["semi/alignment_accuracy"] > 5 * semi.metrics["semi/alignment_chance"]
+    else:
+        assert auc(score, sounding) < 0.2
+
+
+def test_action_term_is_balanced_against_the_perceptual_term():
+    """r^a (a variance of probabilities, ~1e-3) would vanish next to r^p (~5) in r^p + gamma r^a;
+    each is divided by its running scale first, so gamma = 1 weighs them alike."""
+    envs = gym.vector.SyncVectorEnv([GridAV for _ in range(8)])
+    semi = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata,
+                feature_dim=32, batch_size=64, learning_starts=64, train_freq=16, buffer_size=2000,
+                sync_every=256, seed=0)
+    wrapped = VectorIntrinsicRewardWrapper(envs, semi)
+    _, info = wrapped.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        acts = np.where(rng.random(8) < 0.7, info["cell"] % 5, rng.integers(0, 5, 8))
+        _, _, _, _, info = wrapped.step(acts)
+    out = semi.score(None, None, grid_batch(np.repeat(np.arange(CELLS), 4), seed=3))
+    scale = semi.nets["term_scale"].scale.numpy()
+    assert out["action"].mean() < 0.01 * out["perceptual"].mean()  # raw scales far apart
+    np.testing.assert_allclose(out["total"], out["perceptual"] / scale[0] + out["action"] / scale[1], rtol=1e-5)
+    spread_p, spread_a = np.std(out["perceptual"] / scale[0]), np.std(out["action"] / scale[1])
+    assert 0.2 < spread_a / spread_p < 5
+    raw = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata, balance_terms=False)
+    assert "term_scale" not in raw.nets or not raw.balance_terms
