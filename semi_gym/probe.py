@@ -422,7 +422,8 @@ def plot_probe(rows: Sequence[Mapping[str, Any]], runs: Sequence[Mapping[str, An
         acc = [r["alignment_accuracy"] for r in runs if r["reward"] == spec and "alignment_accuracy" in r]
         extra = f"\nalignment {np.mean(acc):.3f} (chance {runs[0].get('alignment_chance', 0):.4f})" if acc else ""
         ax.set_title(f"{spec}{extra}", fontsize=9)
-        ax.legend(fontsize=7, loc="lower right")
+        if mine:
+            ax.legend(fontsize=7, loc="lower right")
     axes[0][0].set_ylabel("AUC: flagged steps score higher (> 0.5)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -457,9 +458,11 @@ def parse_args(argv: Sequence[str] | None = None) -> ProbeConfig:
                          seeds=list(args.seeds), train_steps=args.train_steps, heldout_steps=args.heldout_steps,
                          num_envs=args.num_envs, scripted=args.scripted, env_kwargs=dict(args.env_kwargs),
                          reward_kwargs=dict(args.reward_kwargs), out=args.out)
-    if args.quick:
+    if args.quick:  # the quick profile's sizes, where the command line left the defaults
+        defaults = ProbeConfig()
         for k, v in QUICK.items():
-            setattr(config, k, v)
+            if getattr(config, k) == getattr(defaults, k):
+                setattr(config, k, v)
     return config
 
 
