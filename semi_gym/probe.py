@@ -24,8 +24,9 @@ comparison                  flagged steps vs the others
 ``interaction``             Fetch: a gripper finger touched an object during the step (``info``)
 ``audible vs silent``       the new audio window is not exactly silent, vs silent steps
 ``event:<name>``            an arcade game's event of that type happened in the step (``info``)
-``incongruent vs congruent``  among steps with an event: the incongruity knob swapped or dropped its
-                            sound (``info["incongruent"]``), vs congruent event steps
+``incongruent vs congruent``  among steps with a sounded event (audible, or made silent by the knob):
+                            the incongruity knob swapped or dropped a sound (``info["incongruent"]``),
+                            vs congruent ones
 ==========================  ==========================================================================
 
 Outputs in ``--out`` (default ``runs/probe/<env>``): ``probe.csv`` (one row per seed, reward,
@@ -249,8 +250,9 @@ def comparisons(flags: Mapping[str, np.ndarray], min_count: int = 10) -> dict[st
     for name, mask in flags.items():
         if name.startswith("event:"):
             out[name] = (mask, everything)
-    if "incongruent" in flags and "event" in flags:
-        out["incongruent vs congruent"] = (flags["incongruent"] & flags["event"], flags["event"])
+    if "incongruent" in flags and "event" in flags and "audible" in flags:
+        sounded = flags["event"] & (flags["audible"] | flags["incongruent"])  # silent events have no sound to swap
+        out["incongruent vs congruent"] = (flags["incongruent"] & sounded, sounded)
     return {k: (f & pool, pool) for k, (f, pool) in out.items()
             if (f & pool).sum() >= min_count and (pool & ~f).sum() >= min_count}
 

@@ -39,7 +39,8 @@ def test_collect_marks_autoreset_steps_and_reads_event_flags():
     comps = comparisons(flags, min_count=1)
     assert "audible vs silent" in comps
     flagged, pool = comps["incongruent vs congruent"]
-    np.testing.assert_array_equal(pool, flags["event"])
+    np.testing.assert_array_equal(pool, flags["event"] & (flags["audible"] | flags["incongruent"]))
+    assert flagged.sum() > 10 and (pool & ~flagged).sum() > 10
 
 
 def test_probe_quick_writes_tables_and_resumes(tmp_path, capsys):

@@ -1,0 +1,126 @@
+"""Run the reward probe (``semi-probe``) over the suite's environments and tabulate the results.
+
+Each (env, setting) runs as its own ``semi-probe`` process, two at a time on a 2-core machine (one
+torch thread each), writing ``benchmarks/results/probe/<name>/``; a rerun skips the (seed, reward)
+results already there, so an interrupted campaign resumes. Then every folder found is summarised
+into ``benchmarks/results/probe/summary.md`` (and ``summary.json``): per env and reward, the
+held-out alignment accuracy against its chance level, gradient steps, training time, and the AUC of
+each component for the key comparisons (mean +- std over seeds).
+
+Usage::
+
+    python benchmarks/probe_rewards.py                        # the default campaign (see CAMPAIGN)
+    python benchmarks/probe_rewards.py --only MazeChase Fetch  # names containing these strings
+    python benchmarks/probe_rewards.py --summary-only          # re-tabulate what is there
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+OUT = Path(__file__).resolve().parent / "results" / "probe"
+GAMES = ("MazeChase", "FormationShooter", "WaveShooter", "Paddle", "LaneShooter", "Rooms")
+SEEDS = ("0", "1", "2")
+
+#: name -> semi-probe arguments
+CAMPAIGN: dict[str, list[str]] = {
+    "FetchPush-RGBD": ["--env", "SEMI/FetchPush-RGBD-v0", "--scripted", "0.5"],
+    **{g: ["--env", f"SEMI/{g}-AV-v0"] for g in GAMES},
+    **{f"{g}-incongruity0.2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}']
+       for g in GAMES if g != "Paddle"},
+    "Paddle-dropout0.2": ["--env", "SEMI/Paddle-AV-v0", "--env-kwargs", '{"sound_dropout": 0.2}'],
+}
+KEY_COMPARISONS = ("interaction", "audible vs silent", "incongruent vs congruent")
+
+
+def run_campaign(names: list[str], rewards: str, seeds: list[str], jobs: int) -> None:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    queue = list(names)
+    running: list[tuple[str, subprocess.Popen]] = []
+    while queue or running:
+        while queue and len(running) < jobs:
+            name = queue.pop(0)
+            out = OUT / name
+            out.mkdir(parents=True, exist_ok=True)
+            cmd = [sys.executable, "-m", "semi_gym.probe", *CAMPAIGN[name], "--rewards", rewards,
+                   "--seeds", *seeds, "--out", str(out)]
+            (out / "command.txt").write_text(" ".join(cmd[1:]) + "\n")
+            log = (out / "log.txt").open("a")
+            print(f"[campaign] start {name}", flush=True)
+            running.append((name, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)))
+        time.sleep(2)
+        for item in list(running):
+            if item[1].poll() is not None:
+                running.remove(item)
+                print(f"[campaign] {item[0]} finished (exit {item[1].returncode})", flush=True)
+
+
+def _fmt(values: list[float], digits: int = 2) -> str:
+    v = [x for x in values if x == x]
+    if not v:
+        return ""
+    return f"{np.mean(v):.{digits}f}" + (f" ± {np.std(v):.{digits}f}" if len(v) > 1 else "")
+
+
+def summarise() -> str:
+    table = ["| setting | reward | seeds | gradient steps | train s | alignment (x chance) | "
+             + " | ".join(f"AUC {c}: perceptual / total" for c in KEY_COMPARISONS) + " |",
+             "|---" * (6 + len(KEY_COMPARISONS)) + "|"]
+    summary = []
+    for folder in sorted(p for p in OUT.iterdir() if (p / "probe.json").exists()):
+        data = json.loads((folder / "probe.json").read_text())
+        rewards = list(dict.fromkeys(r["reward"] for r in data["runs"]))
+        for spec in rewards:
+            runs = [r for r in data["runs"] if r["reward"] == spec]
+            rows = [r for r in data["rows"] if r["reward"] == spec]
+            entry = {"setting": folder.name, "reward": spec, "seeds": len(runs),
+                     "gradient_steps": float(np.mean([r["gradient_steps"] for r in runs])),
+                     "train_seconds": float(np.mean([r["train_seconds"] for r in runs]))}
+            align = ""
+            if "alignment_accuracy" in runs[0]:
+                acc = [r["alignment_accuracy"] for r in runs]
+                chance = [r["alignment_chance"] for r in runs]
+                ratio = [a / c for a, c in zip(acc, chance, strict=True)]
+                entry.update(alignment=acc, chance=chance)
+                align = f"{_fmt(acc, 3)} ({np.mean(ratio):.0f}x, chance {np.mean(chance):.4f})"
+            cells = []
+            for comp in KEY_COMPARISONS:
+                parts = []
+                for component in ("perceptual", "total"):
+                    vals = [r["auc"] for r in rows if r["comparison"] == comp and r["component"] == component]
+                    entry[f"auc/{comp}/{component}"] = vals
+                    parts.append(_fmt(vals))
+                cells.append(" / ".join(parts) if any(parts) else "")
+            table.append(f"| {folder.name} | {spec} | {len(runs)} | {entry['gradient_steps']:.0f} | "
+                         f"{entry['train_seconds']:.0f} | {align} | " + " | ".join(cells) + " |")
+            summary.append(entry)
+    text = "\n".join(table) + "\n"
+    (OUT / "summary.md").write_text(text)
+    (OUT / "summary.json").write_text(json.dumps(summary, indent=1))
+    return text
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--only", nargs="*", default=None, help="run the settings whose names contain these strings")
+    p.add_argument("--rewards", default="semi-pa", help="semi-probe --rewards")
+    p.add_argument("--seeds", nargs="+", default=list(SEEDS))
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--summary-only", action="store_true")
+    args = p.parse_args()
+    if not args.summary_only:
+        names = [n for n in CAMPAIGN if args.only is None or any(s in n for s in args.only)]
+        run_campaign(names, args.rewards, args.seeds, args.jobs)
+    print(summarise())
+
+
+if __name__ == "__main__":
+    main()
