@@ -9,6 +9,8 @@ Families:
 * ``semi_envs.fetch``: gymnasium-robotics Fetch tasks with RGB + depth, rendered headless on CPU.
 * ``semi_envs.arcade``: procedurally generated 2D arcade games with synthesized audio (numpy).
 * ``semi_envs.ale``: audio-visual variants of Atari games through ale-py (optional extra).
+* ``semi_envs.vizdoom``: ViZDoom's 3D scenarios with stereo sound (optional extra; registered only
+  where vizdoom is importable).
 
 Example:
     >>> import gymnasium as gym
@@ -19,7 +21,7 @@ Example:
 
 from __future__ import annotations
 
-from semi_envs import ale, arcade, fetch
+from semi_envs import ale, arcade, fetch, vizdoom
 
 MODALITY_KINDS = ("image", "depth", "audio", "vector")
 
@@ -28,6 +30,8 @@ __version__ = "0.1.0"
 
 for _family in (fetch, arcade, ale):
     _family.register_envs()
+if vizdoom.available():
+    vizdoom.register_envs()
 
 
 def registered_ids() -> list[str]:

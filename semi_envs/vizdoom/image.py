@@ -1,0 +1,112 @@
+"""Exact area-average resize of ViZDoom's RGB screen to the observation size.
+
+ViZDoom renders at fixed resolutions (the smallest is 160 x 120), so a 64 x 64 observation is a
+downscale. :class:`AreaResize` averages every output pixel over the input area it covers, each
+input pixel weighted by its overlap (the box filter of ``cv2.INTER_AREA`` / PIL ``BOX``), as two
+separable passes of a few precomputed taps: rows first (contiguous row gathers), then columns.
+
+Example:
+    >>> import numpy as np
+    >>> resize = AreaResize((120, 160), (64, 64))
+    >>> out = resize(np.full((120, 160, 3), 200, np.uint8))
+    >>> out.shape, out.dtype, int(out.min()), int(out.max())
+    ((64, 64, 3), dtype('uint8'), 200, 200)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["AreaResize", "area_taps"]
+
+
+def area_taps(src: int, dst: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and weights ``(T, dst)`` of an area-average resize of ``src`` pixels to ``dst``.
+
+    Output pixel ``i`` covers the input interval ``[i, i + 1) * src / dst``; tap ``t`` names one
+    input pixel it overlaps and the overlap's share. Weights sum to 1 for every output pixel.
+
+    Example:
+        >>> idx, w = area_taps(5, 2)
+        >>> idx.T.tolist(), w.T.round(2).tolist()
+        ([[0, 1, 2], [2, 3, 4]], [[0.4, 0.4, 0.2], [0.2, 0.4, 0.4]])
+    """
+    scale = src / dst
+    lo = np.arange(dst) * scale
+    hi = lo + scale
+    first = np.floor(lo).astype(np.intp)
+    span = int(np.ceil(scale)) + 1
+    idx = first[None, :] + np.arange(span)[:, None]
+    overlap = np.minimum(hi[None, :], idx + 1) - np.maximum(lo[None, :], idx)
+    weight = np.clip(overlap, 0.0, None) / scale
+    keep = weight.max(axis=1) > 1e-12
+    return np.minimum(idx[keep], src - 1), weight[keep]
+
+
+class AreaResize:
+    """Resizes ``(H, W, C)`` uint8 images to ``(h, w, C)`` by exact area averaging.
+
+    Args:
+        src_hw: input ``(height, width)``.
+        dst_hw: output ``(height, width)``; equal to ``src_hw`` for a plain copy.
+        channels: image channels ``C``.
+    """
+
+    def __init__(self, src_hw: tuple[int, int], dst_hw: tuple[int, int], channels: int = 3) -> None:
+        self.src_hw = (int(src_hw[0]), int(src_hw[1]))
+        self.dst_hw = (int(dst_hw[0]), int(dst_hw[1]))
+        self.channels = int(channels)
+        (sh, sw), (dh, dw), c = self.src_hw, self.dst_hw, self.channels
+        self._rows: list[tuple[np.ndarray, np.ndarray]] = []
+        self._cols: list[tuple[np.ndarray, np.ndarray]] = []
+        if sh != dh:
+            idx, weight = area_taps(sh, dh)
+            # Weights pre-broadcast to the full operand shape: same-shape products are several
+            # times cheaper than broadcast ones at these sizes.
+            self._rows = [
+                (
+                    np.ascontiguousarray(idx[k]),
+                    np.ascontiguousarray(
+                        np.broadcast_to(weight[k][:, None], (dh, sw * c)), dtype=np.float32
+                    ),
+                )
+                for k in range(idx.shape[0])
+            ]
+        if sw != dw:
+            idx, weight = area_taps(sw, dw)
+            # Columns are gathered as flat (column, channel) indices of (h, W * C) rows, which
+            # is cheaper than gathering (C,)-sized chunks along the middle axis.
+            self._cols = [
+                (
+                    np.ascontiguousarray((idx[k][:, None] * c + np.arange(c)).reshape(-1)),
+                    np.ascontiguousarray(
+                        np.broadcast_to(weight[k][None, :, None], (dh, dw, c)).reshape(dh, dw * c),
+                        dtype=np.float32,
+                    ),
+                )
+                for k in range(idx.shape[0])
+            ]
+
+    def __call__(self, image: np.ndarray) -> np.ndarray:
+        """Return the resized copy of ``image`` (``(H, W, C)`` uint8)."""
+        (sh, sw), (dh, dw), c = self.src_hw, self.dst_hw, self.channels
+        if image.shape != (sh, sw, c):
+            raise ValueError(f"expected an image of shape {(sh, sw, c)}, got {image.shape}")
+        if not self._rows and not self._cols:
+            return np.array(image, dtype=np.uint8, copy=True)
+        x = image.reshape(sh, sw * c).astype(np.float32)
+        if self._rows:
+            idx, weight = self._rows[0]
+            rows = np.take(x, idx, axis=0) * weight
+            for idx, weight in self._rows[1:]:
+                rows += np.take(x, idx, axis=0) * weight
+        else:
+            rows = x
+        if self._cols:
+            idx, weight = self._cols[0]
+            out = np.take(rows, idx, axis=1) * weight
+            for idx, weight in self._cols[1:]:
+                out += np.take(rows, idx, axis=1) * weight
+        else:
+            out = rows
+        return np.rint(out, out=out).astype(np.uint8).reshape(dh, dw, c)
