@@ -16,10 +16,27 @@ M modality streams to features; ``sim`` is their cosine; for the positive pair
     L(o^i_k, o^j_k) = -\log \frac{\exp(\mathrm{sim}(o^i_k, o^j_k)/\tau)}
                               {\sum_{n=1}^{N}\sum_{m=1}^{M} \exp(\mathrm{sim}(o^i_k, o^m_n)/\tau)}
 
-implemented literally: the denominator runs over **every** stream of every observation, i.e. the
-other modalities of the same observation (the positives, ``n = k, m != i``), the same modality of
-the other observations (``m = i, n != k``) and all other modalities of the other observations.
-``o^i_k`` is the **anchor** (the first argument), ``o^j_k`` the positive.
+where the denominator runs over the streams of the N observations: the other modalities of the
+same observation (the positives, ``n = k, m != i``), the same modality of the other observations
+(``m = i, n != k``) and all other modalities of the other observations. ``o^i_k`` is the
+**anchor** (the first argument), ``o^j_k`` the positive.
+
+*False negatives* (``negatives="distinct"``, the default; the paper is silent). Read literally,
+Eq. 2 counts streams that are **copies** of the positive or of the anchor as negatives. In games
+most steps are silent and every silent window is the same vector, so a silent step's positive
+had dozens of identical copies among the 255 reference observations and its loss, the reward,
+was the largest: the literal formula rewarded common, silent states (measured with random play:
+event-vs-silent AUC 0.19-0.37 on four games). As in contrastive learning with false-negative
+elimination, a stream ``o^m_n`` of another observation leaves the denominator of anchor
+``o^i_k`` when it duplicates ``o^m_k`` (a copy of the positive, of the anchor, or of the
+observation's other streams), or when ``o^i_n`` duplicates the anchor (observation ``n`` is then
+the same situation seen through modality ``i``, so all its streams are as good positives as
+``k``'s): :func:`false_negative_mask`. Duplicates are equal after quantising to the modality's
+resolution (:mod:`semi_reward.duplicates`: exact for ``uint8`` pixels, 1/4096 of the range for
+float streams). Masking only the positive's copies is not enough: silent steps then still scored
+highest. ``negatives="literal"`` keeps the formula as printed. A step's reward thus measures how
+badly its pairing fits among the **distinct** alternatives; a rare event, which has more distinct
+alternatives than a common situation, starts with a larger denominator.
 
 *Anchor with itself* (``n = k, m = i``): **dropped by default** (``include_self=False``), as in
 SimCLR-style losses. It would add the constant ``exp(1/tau)`` (about 22,000 at ``tau = 0.1``), the
@@ -50,9 +67,11 @@ serves both losses and the buffer holds one observation per transition), else on
 are the observations the agent visits; they differ only by the first and last observation of
 each episode.
 
-**Alignment accuracy** (metric ``semi/alignment_accuracy``): over the training minibatch, the
-fraction of (anchor ``o^i_k``, modality ``j``) for which ``o^j_k`` is the most similar of the N
-streams of modality ``j``: cross-modal retrieval, chance ``1/N`` (``semi/alignment_chance``).
+**Alignment accuracy** (metric ``semi/alignment_accuracy``, and :meth:`SEMI.alignment_accuracy`
+on held-out observations): cross-modal retrieval, :func:`retrieval_accuracy`. For every anchor
+``o^i_k`` and other modality ``j``, a hit is ``o^j_k`` being more similar to the anchor than every
+true negative (the streams the false-negative rule keeps); chance (``semi/alignment_chance``) is
+the mean of ``1 / (1 + negatives)``, which is ``1/N`` when no stream has a copy.
 
 *Input whitening* (``whiten_inputs=True``, not in the paper). Frames of one environment differ
 in a few pixels and game audio is quiet and sparse, so freshly initialised encoders map all
@@ -91,18 +110,30 @@ integration can supply the agent's own policy instead with ``policy=`` / :meth:`
 discrete: probabilities), mask in :attr:`modality_keys` order; lagging it is then the caller's
 choice.
 
+*Weighing the two terms* (``balance_terms=True``, SEMI(PA) only; the paper gives no gamma).
+``r^p`` is of order ``log(N * M)`` (about 6 for N = 256, M = 2) and varies by a few units, while
+``r^a`` is a variance of probabilities or of [-1, 1] actions, typically 1e-4-1e-2: in
+``r^p + gamma * r^a`` at ``gamma = 1`` the action term vanished and SEMI(PA) equalled SEMI(P). So
+each term is divided by its own running scale first, ``r = r^p / s_p + gamma * r^a / s_a``: the
+standard deviations of the per-observation ``r^p`` and ``r^a`` over the training minibatches
+(:class:`RunningScale`, an exponential moving estimate that follows the model as it trains; 1
+before the first round). ``gamma = action_weight`` then weighs the two spreads alike at 1; the
+components in ``score`` stay raw. ``balance_terms=False`` gives the paper's sum of raw terms.
+
 **Defaults** (the paper gives none: its supplementary material is not public): ``temperature=0.1``
 (SimCLR's range), ``feature_dim=128``, Adam ``learning_rate=1e-3`` (the peers' default),
 ``buffer_size=10_000``, ``batch_size=256``, ``train_freq=256`` transitions with
-``gradient_steps=1`` (each stored transition is replayed about once), ``learning_starts=256``,
+``gradient_steps=4`` minibatches a round (a replay ratio of 4), ``learning_starts=256``,
 ``sync_every=1024``, ``action_weight=1.0`` (the paper's gamma; not the discount).
 
-*Scales.* ``r^p`` is of order ``log(N * M)`` (about 6 for N = 256, M = 2 before training; a few
-units apart between aligned and incongruent observations after it), while ``r^a`` is a variance of
-probabilities or of [-1, 1] actions, at most 1 and typically 0.001-0.05 (measured in the learning
-test: about 0.002 on aligned, 0.02 on incongruent states). With ``action_weight=1`` the action term
-therefore moves the total little; the paper does not give its gamma, so raise ``action_weight``
-(e.g. 50-200) when the action term should weigh about as much as the perceptual one.
+*Training schedule.* The paper trains its alignment predictor inside the PPO loop, i.e. several
+epochs over every rollout. One minibatch per 256 new transitions (replay ratio 1, the base
+class's default) left the encoders near chance on most games: measured with the reward probe
+(``semi-probe``, 10k random steps, FormationShooter with ``incongruity=0.2``): held-out alignment
+1.8x chance at 1 minibatch a round, 24x at 2, 28x at 4, 35x at 8; AUC of incongruent vs congruent
+event steps 0.73 (no learning: only the rarity of sounds), 0.56, 0.67, 0.73. Four minibatches a
+round is the largest that keeps SB3 PPO's wall time within 1.5x with SEMI on
+(``benchmarks/bench_wrapper_overhead.py``).
 
 Example:
     >>> import numpy as np
@@ -144,6 +175,8 @@ __all__ = ["SEMI", "NEGATIVES", "perceptual_losses", "perceptual_reward", "actio
 
 PolicyFn = Callable[[dict, torch.Tensor], torch.Tensor]
 _WHITENED_KINDS = ("image", "depth", "audio")
+#: SEMI's minibatches per training round (the base class's default is 1; see "Training schedule")
+DEFAULT_GRADIENT_STEPS = 4
 #: values of SEMI's ``negatives`` option
 NEGATIVES = ("distinct", "literal")
 
@@ -458,6 +491,7 @@ class SEMI(IntrinsicReward):
         self._field = self.buffer_fields[0]
         self.lag_encoder = bool(lag_encoder)
         self.component_names = ("perceptual", "action") if self.use_action else ("perceptual",)
+        kwargs.setdefault("gradient_steps", DEFAULT_GRADIENT_STEPS)  # see "Training schedule"
         super().__init__(observation_space, action_space, **kwargs)
         self.temperature = float(temperature)
         self.action_weight = float(action_weight)

@@ -252,7 +252,7 @@ def test_cartpole_pixels_and_state():
     n = {k: np.stack([r[2][k] for r in rows]) for k in obs}
     a = np.array([r[1] for r in rows])
     assert semi.score(o, a, n)["total"].shape == (4,)
-    assert semi.observe(o, a, n)["semi/updates"] == 1
+    assert semi.observe(o, a, n)["semi/updates"] == semi.gradient_steps == 4  # SEMI trains 4 minibatches a round
     env.close()
 
 
@@ -466,3 +466,23 @@ def test_action_term_is_balanced_against_the_perceptual_term():
     assert 0.2 < spread_a / spread_p < 5
     raw = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata, balance_terms=False)
     assert "term_scale" not in raw.nets or not raw.balance_terms
+
+
+@pytest.mark.parametrize("gradient_steps", [None, 1])
+def test_default_schedule_learns_planted_incongruity_where_one_minibatch_a_round_does_not(gradient_steps):
+    """3,072 transitions at the default batch and round sizes: 4 minibatches a round (the default)
+    learn the planted cells; one minibatch per 256 transitions (replay ratio 1) barely does."""
+    env = GridAV()
+    kw = {} if gradient_steps is None else {"gradient_steps": gradient_steps}
+    semi = SEMI(env.observation_space, env.action_space, metadata=env.metadata, use_action=False, seed=0, **kw)
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        semi.observe(None, None, grid_batch(rng.integers(0, CELLS, 256), seed=int(rng.integers(10**6))))
+    cells = np.repeat(np.arange(CELLS), 16)
+    probe = grid_batch(cells, seed=99)
+    p = semi.score(None, None, probe)["perceptual"]
+    ratio = p[np.isin(cells, [5, 10])].mean() / p[~np.isin(cells, [5, 10])].mean()
+    if gradient_steps is None:
+        assert semi.num_updates == 48 and ratio > 1.5
+    else:
+        assert semi.num_updates == 12 and ratio < 1.3
