@@ -113,11 +113,7 @@ class NatureConvEncoder(ConvEncoder):
         """
         if not self.is_uint8:
             return super().forward(x)
-        if self.two_d:
-            x = x.unsqueeze(-1)
-        if self.layout == "HWC":
-            x = x.permute(0, 3, 1, 2)
-        x = x.float()
+        x = self.channels_first(x).float()
         if self.resize is not None:  # area averaging is linear: it commutes with the scaling
             x = F.interpolate(x, size=self.resize, mode="area")
         first = self.convs[0]

@@ -93,6 +93,8 @@ class ConvEncoder(nn.Module):
             h, w, c = shape[0], shape[1], 1
         elif self.layout == "HWC":
             h, w, c = shape
+        elif self.layout == "KHWC":  # stacked frames: channel-wise
+            h, w, c = shape[1], shape[2], shape[0] * shape[3]
         else:
             c, h, w = shape
         self.two_d = len(shape) == 2
@@ -121,12 +123,20 @@ class ConvEncoder(nn.Module):
         self.pool = nn.AdaptiveAvgPool2d((4, 4))
         self.head = nn.Linear(prev * 16, feature_dim)
 
+    def channels_first(self, x: torch.Tensor) -> torch.Tensor:
+        """Raw batch in the space's layout -> (B, C, H, W), stacked frames channel-wise (no scaling)."""
+        if self.two_d:
+            return x.unsqueeze(1)
+        if self.layout == "HWC":
+            return x.permute(0, 3, 1, 2)
+        if self.layout == "KHWC":
+            b, k, h, w, c = x.shape
+            return x.permute(0, 1, 4, 2, 3).reshape(b, k * c, h, w)
+        return x
+
     def preprocess(self, x: torch.Tensor) -> torch.Tensor:
         """Raw batch -> float (B, C, H, W) in about [0, 1]."""
-        if self.two_d:
-            x = x.unsqueeze(-1)
-        if self.layout == "HWC":
-            x = x.permute(0, 3, 1, 2)
+        x = self.channels_first(x)
         if self.is_uint8:
             x = x.float() / 255.0
         elif self.use_bounds:

@@ -52,21 +52,26 @@ _NAME_HINTS: tuple[tuple[str, tuple[str, ...]], ...] = (
 
 
 def image_layout(shape: tuple[int, ...]) -> str:
-    """Return ``"HWC"`` or ``"CHW"`` for a 3-D image shape (2-D shapes count as ``HW``, i.e. HWC).
+    """Return ``"HWC"``, ``"CHW"`` or ``"KHWC"`` for an image shape (2-D shapes count as ``HW``, i.e. HWC).
 
-    Channels-last is preferred (Gymnasium's convention); a shape is taken as channels-first only
-    when its first axis is small (at most 12 channels) and its last axis is not.
+    Channels-last is preferred (Gymnasium's convention); a 3-D shape is taken as channels-first
+    only when its first axis is small (at most 12 channels) and its last axis is not. A 4-D shape
+    ``(K, H, W, C)`` is ``K`` stacked frames (``gymnasium.wrappers.FrameStackObservation``); the
+    encoders stack them channel-wise.
 
     Example:
-        >>> image_layout((64, 64, 3)), image_layout((3, 84, 84))
-        ('HWC', 'CHW')
+        >>> image_layout((64, 64, 3)), image_layout((3, 84, 84)), image_layout((4, 64, 64, 3))
+        ('HWC', 'CHW', 'KHWC')
     """
     if len(shape) == 2:
         return "HWC"
+    if len(shape) == 4 and shape[-1] <= _MAX_CHANNELS and shape[0] * shape[-1] <= 4 * _MAX_CHANNELS:
+        return "KHWC"
     if len(shape) != 3:
         raise ValueError(
-            f"an image needs a 2-D (HxW) or 3-D (HxWxC / CxHxW) shape, got {shape}. Fix: reshape the "
-            "observation, or declare the key as 'vector' or 'audio' in modalities="
+            f"an image needs a 2-D (HxW), 3-D (HxWxC / CxHxW) or stacked 4-D (KxHxWxC, C <= {_MAX_CHANNELS}) "
+            f"shape, got {shape}. Fix: reshape the observation, or declare the key as 'vector' or 'audio' "
+            "in modalities="
         )
     if shape[-1] <= _MAX_CHANNELS:
         return "HWC"
@@ -80,7 +85,7 @@ def image_layout(shape: tuple[int, ...]) -> str:
 
 
 def _is_image_shape(shape: tuple[int, ...]) -> bool:
-    if len(shape) != 3:
+    if len(shape) not in (3, 4):
         return False
     try:
         layout = image_layout(shape)
@@ -126,7 +131,7 @@ def guess_kind(key: str, space: spaces.Space) -> str | None:
             if kind == "audio" and len(shape) in (1, 2) and shape[-1] >= 32:
                 return kind
     if _is_image_shape(shape):
-        channels = shape[-1] if image_layout(shape) == "HWC" else shape[0]
+        channels = shape[0] if image_layout(shape) == "CHW" else shape[-1]
         if dtype == np.uint8:
             return "image"
         if np.issubdtype(dtype, np.floating):

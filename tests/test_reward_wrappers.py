@@ -323,3 +323,30 @@ def test_wrapper_nan_observation_raises_and_moves_on():
     assert len(spy.observed) == n + 1
     assert all(np.isfinite(o[1]) and np.isfinite(x[1]) for o, x in spy.observed)
     assert_real_transitions(spy.observed)
+
+
+@pytest.mark.parametrize("spec", ["semi-pa", "rnd", "icm", "disagreement"])
+def test_frame_stacked_observations_below_the_wrapper(spec):
+    """gymnasium's FrameStackObservation gives (K, H, W, C) images and (K, L) audio: both train."""
+    import semi_envs  # noqa: F401
+    from semi_reward import make_reward
+
+    env = gym.wrappers.FrameStackObservation(gym.make("SEMI/MazeChase-AV-v0"), 3)
+    reward = make_reward(spec, env.observation_space, env.action_space, metadata=env.metadata, batch_size=16,
+                         learning_starts=16, train_freq=16, seed=0)
+    wrapped = IntrinsicRewardWrapper(env, reward)
+    obs, _ = wrapped.reset(seed=0)
+    assert obs["image"].shape == (3, 64, 64, 3)
+    rewards = [wrapped.step(wrapped.action_space.sample())[1] for _ in range(40)]
+    assert np.isfinite(rewards).all() and reward.num_updates >= 2
+
+
+def test_stacked_frames_are_channels_of_one_image():
+    from semi_reward.encoders import ConvEncoder
+
+    stacked = ConvEncoder(spaces.Box(0, 255, (2, 16, 16, 3), np.uint8), 8)
+    flat = ConvEncoder(spaces.Box(0, 255, (16, 16, 6), np.uint8), 8)
+    flat.load_state_dict(stacked.state_dict())
+    x = torch.randint(0, 256, (5, 2, 16, 16, 3), dtype=torch.uint8)
+    joined = torch.cat([x[:, 0], x[:, 1]], dim=-1)  # frame 0's channels, then frame 1's
+    torch.testing.assert_close(stacked(x), flat(joined))
