@@ -71,6 +71,7 @@ class ProbeConfig:
     heldout_steps: int = 2_000
     num_envs: int = 8
     scripted: float = 0.0
+    frame_stack: int = 1
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     reward_kwargs: dict[str, Any] = field(default_factory=dict)
     out: str = ""
@@ -86,6 +87,8 @@ class ProbeConfig:
             raise ValueError(f"--scripted is a share of episodes in [0, 1], got {self.scripted}")
         if not self.rewards:
             raise ValueError("--rewards names no reward; e.g. --rewards semi-pa,icm")
+        if int(self.frame_stack) < 1:
+            raise ValueError(f"--frame-stack must be >= 1, got {self.frame_stack}")
 
     @property
     def out_dir(self) -> Path:
@@ -114,6 +117,22 @@ class Rollout:
             return Rollout({k: v[o] for k, v in self.obs.items()}, self.actions[s], self.valid[s],
                            {k: v[s] for k, v in self.flags.items()}, self.event_names)
         return part(slice(0, t), slice(0, t + 1)), part(slice(t, None), slice(t, None))
+
+    def stacked(self, k: int) -> Rollout:
+        """Each observation as its episode's last ``k`` observations, oldest first (``(T + 1, B, k, ...)``).
+
+        Frames before an episode's first observation repeat it, as
+        ``gymnasium.wrappers.FrameStackObservation(env, k, padding_type="reset")`` does.
+        """
+        t_len, b = self.valid.shape[0] + 1, self.valid.shape[1]
+        is_start = np.zeros((t_len, b), bool)
+        is_start[0] = True
+        is_start[1:] = ~self.valid  # a fake (reset) step returns the next episode's first observation
+        start = np.maximum.accumulate(np.where(is_start, np.arange(t_len)[:, None], 0), axis=0)
+        times = np.maximum(np.arange(t_len)[:, None, None] - np.arange(k - 1, -1, -1)[None, None, :], start[:, :, None])
+        envs = np.arange(b)[None, :, None]
+        obs = {key: v[times, envs] for key, v in self.obs.items()}
+        return Rollout(obs, self.actions, self.valid, self.flags, self.event_names)
 
     def transitions(self) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The valid transitions as flat batches: ``(obs, actions, next_obs, flags)``."""
@@ -342,6 +361,8 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
     out = config.out_dir
     (out / "parts").mkdir(parents=True, exist_ok=True)
     probe = gym.make(config.env, **config.env_kwargs)
+    if config.frame_stack > 1:
+        probe = gym.wrappers.FrameStackObservation(probe, config.frame_stack)
     env_meta, spaces_ = dict(probe.metadata), (probe.observation_space, probe.action_space)
     probe.close()
     rows: list[dict[str, Any]] = []
@@ -360,6 +381,8 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
                 start = time.perf_counter()
                 rollout = collect(config.env, config.train_steps + config.heldout_steps, config.num_envs, seed,
                                   env_kwargs=config.env_kwargs, scripted=config.scripted)
+                if config.frame_stack > 1:
+                    rollout = rollout.stacked(config.frame_stack)
                 data = rollout.split(-(-config.train_steps // config.num_envs))
                 echo(f"[probe] {config.env} seed {seed}: collected {rollout.valid.sum()} transitions "
                      f"in {time.perf_counter() - start:.1f} s")
@@ -447,6 +470,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-envs", type=int, default=ProbeConfig.num_envs)
     p.add_argument("--scripted", type=float, default=0.0,
                    help="Fetch: share of episodes driven into the object by a scripted controller")
+    p.add_argument("--frame-stack", type=int, default=1,
+                   help="observe the last K observations of every key, as gymnasium's FrameStackObservation")
     p.add_argument("--env-kwargs", type=json.loads, default={}, help="JSON dict for gym.make, e.g. '{\"incongruity\": 0.2}'")
     p.add_argument("--reward-kwargs", type=json.loads, default={}, help="JSON dict for every reward, e.g. '{\"gradient_steps\": 1}'")
     p.add_argument("--out", default="", help="output folder (default runs/probe/<env>)")
@@ -458,7 +483,7 @@ def parse_args(argv: Sequence[str] | None = None) -> ProbeConfig:
     args = build_parser().parse_args(argv)
     config = ProbeConfig(env=args.env, rewards=[s.strip() for s in args.rewards.split(",") if s.strip()],
                          seeds=list(args.seeds), train_steps=args.train_steps, heldout_steps=args.heldout_steps,
-                         num_envs=args.num_envs, scripted=args.scripted, env_kwargs=dict(args.env_kwargs),
+                         num_envs=args.num_envs, scripted=args.scripted, frame_stack=args.frame_stack, env_kwargs=dict(args.env_kwargs),
                          reward_kwargs=dict(args.reward_kwargs), out=args.out)
     if args.quick:  # the quick profile's sizes, where the command line left the defaults
         defaults = ProbeConfig()

@@ -66,3 +66,24 @@ def test_probe_quick_writes_tables_and_resumes(tmp_path, capsys):
 def test_probe_bad_options_exit_2(bad, capsys):
     assert main(["--quick", *bad]) == 2
     assert "error" in capsys.readouterr().out
+
+
+def test_stacked_rollout_matches_frame_stack_observation():
+    import gymnasium as gym
+
+    import semi_envs  # noqa: F401
+
+    roll = collect("SEMI/Paddle-AV-v0", 80, 1, seed=3, env_kwargs={"max_episode_steps": 12}).stacked(3)
+    env = gym.wrappers.FrameStackObservation(gym.make("SEMI/Paddle-AV-v0", max_episode_steps=12), 3)
+    env.action_space.seed(3)
+    obs, _ = env.reset(seed=3)
+    t = 0
+    while t < roll.actions.shape[0]:
+        np.testing.assert_array_equal(roll.obs["image"][t, 0], obs["image"])
+        np.testing.assert_array_equal(roll.obs["audio"][t, 0], obs["audio"])
+        obs, _, term, trunc, _ = env.step(roll.actions[t, 0])
+        t += 1
+        if term or trunc:  # the vector env's fake reset step
+            np.testing.assert_array_equal(roll.obs["image"][t, 0], obs["image"])  # the final observation
+            obs, _ = env.reset()
+            t += 1
