@@ -89,10 +89,11 @@ class DoomAVEnv(gym.Env):
     default 16 kHz) and the step's samples are resampled to exactly `n` (16,003.75 Hz effective
     at 16 kHz and `frame_skip=4`; the native rates are returned unresampled: `(2, 2520)` at
     22,050 Hz). The sound is ViZDoom's own mix (OpenAL, positional: a sound to the player's left
-    is louder on the left channel). The reset observation carries the sound of the tics before
-    the episode's first observation (the scenario's start-up tics). ViZDoom returns no state
-    after the episode ends: the final observation repeats the last screen with silence (the sound
-    of the final step, e.g. BasicAudio's killing shot, is not returned).
+    is louder on the left channel). The reset observation's audio is silence: at the start of an
+    episode ViZDoom's buffer still holds tics from before it (the previous episode's, or the
+    engine's start-up, which differ from run to run). ViZDoom returns no state after the episode
+    ends: the final observation repeats the last screen with silence (the sound of the final
+    step, e.g. BasicAudio's killing shot, is not returned).
     `metadata["modalities"] = {"image": "image", "audio": "audio"}`.
 
     ## Action Space
@@ -132,12 +133,17 @@ class DoomAVEnv(gym.Env):
     where): the only record of the sound is the audio itself.
 
     **Determinism.** Every ``reset`` seeds the engine with ``game.set_seed`` from
-    ``self.np_random`` before ``new_episode``: ViZDoom's engine is deterministic given its seed
-    and the actions (synchronous ``PLAYER`` mode), so ``reset(seed=s)`` followed by the same
-    actions repeats the episode exactly, screens, sound and rewards (checked by the tests,
-    also across two engine processes). This holds for one vizdoom build and one OpenAL library:
-    another openal-soft version may mix slightly different samples. The random parts of the
-    scenarios (spawn spots, target positions, monster behaviour) all follow that seed.
+    ``self.np_random`` before ``new_episode``. ViZDoom's engine is deterministic given its seed
+    and the actions (synchronous ``PLAYER`` mode), with two catches: an episode inherits some
+    player state from the one before it in the same engine process (the weapon's position in
+    its raise, seen on screen), and the engine process takes a start-up seed (``-rngseed``) from
+    the controller that changes how some sounds are mixed. So ``reset(seed=s)`` starts a fresh
+    engine process (about 0.3 s) whose start-up seed also comes from ``s``; the seeded episode
+    and the unseeded ones after it then repeat exactly, screens, sound and rewards, whatever was
+    played before (checked by the tests, across processes and pickled copies). An unseeded
+    ``reset`` is a plain ``new_episode``. This holds for one vizdoom build and one OpenAL
+    library: another openal-soft version may mix slightly different samples. The random parts
+    of the scenarios (spawn spots, the target's place, monsters) all follow the seed.
 
     **Start variants (MyWayHome).** ``start="dense"`` is the scenario (a random spawn among 17
     spots). ``"sparse"`` and ``"very_sparse"`` move the player to a fixed far spot right after
@@ -355,10 +361,14 @@ class DoomAVEnv(gym.Env):
             # seeded episode independent of what was played before.
             doom.close_game(self.game, None)
             self._started = False
+        episode_seed = int(self.np_random.integers(0, 2**31 - 1))
         if not self._started:
+            # The engine process takes its start-up seed (``-rngseed``) from the controller's
+            # seed: set it first, or some of the sound mixing varies between processes.
+            self.game.set_seed(episode_seed)
             doom.start_game(self._vzd, self.game, self._workdir)
             self._started = True
-        self.game.set_seed(int(self.np_random.integers(0, 2**31 - 1)))
+        self.game.set_seed(episode_seed)
         self.game.new_episode()
         if self._warp_to is not None:
             self.game.send_game_command(f"warp {self._warp_to[0]} {self._warp_to[1]}")

@@ -9,6 +9,10 @@ What this module takes care of, so that the env stays about observations:
   1.19.1 (Debian's ``libopenal1``) aborts the game process at sound init with
   ``BiquadFilter_setParams: Assertion 'gain > 0.00001f' failed``. Every game is started with
   ``+snd_efx 0`` (:data:`EFX_WORKAROUND`): no environmental reverb, which the scenarios do not use.
+* **No dither.** openal-soft dithers its 16-bit output by default: +-1 step of noise on every
+  sample, silence included, drawn from a generator whose state depends on everything mixed
+  since the device opened. Every game's OpenAL reads a config (``ALSOFT_CONF``, in its private
+  folder) with ``dither = false``: silence is exact zeros and the samples are the plain mix.
 * **Music.** ``music=False`` adds ``+snd_musicvolume 0``. Measured with vizdoom 1.3.2 on Linux,
   the audio buffer carries no music in any bundled scenario even with music on (the buffers of
   ``music=True`` and ``music=False`` are identical, and ``my_way_home`` is exact silence at rest):
@@ -45,6 +49,7 @@ import gymnasium as gym
 
 __all__ = [
     "EFX_WORKAROUND",
+    "OPENAL_CONFIG",
     "OPENAL_HINT",
     "check_openal",
     "close_game",
@@ -182,22 +187,47 @@ def configure_game(
     return game
 
 
+#: openal-soft settings of every game: no dither (see the module docstring).
+OPENAL_CONFIG = "[general]\ndither = false\n"
+
+
 @contextlib.contextmanager
-def _working_directory(path: str) -> Iterator[None]:
+def _engine_environment(workdir: str) -> Iterator[None]:
+    """Run from ``workdir`` with ``ALSOFT_CONF`` naming its OpenAL config, then restore both."""
     with _CWD_LOCK:
-        previous = os.getcwd()
-        os.chdir(path)
+        previous_dir = os.getcwd()
+        previous_conf = os.environ.get("ALSOFT_CONF")
+        os.environ["ALSOFT_CONF"] = os.path.join(workdir, "alsoft.conf")
+        os.chdir(workdir)
         try:
             yield
         finally:
-            os.chdir(previous)
+            os.chdir(previous_dir)
+            if previous_conf is None:
+                os.environ.pop("ALSOFT_CONF", None)
+            else:
+                os.environ["ALSOFT_CONF"] = previous_conf
 
 
 def start_game(vzd: ModuleType, game: Any, workdir: str) -> None:
-    """Start the engine process of ``game`` from ``workdir``; translate a missing OpenAL."""
+    """Start the engine process of ``game`` from ``workdir``; translate a missing OpenAL.
+
+    ``workdir`` is emptied first: the engine writes its ``.ini`` when it exits, and a process
+    started from a previous one's ``.ini`` mixes its sound slightly differently (samples off by
+    one step of 16 bits) from a process started from none.
+    """
     check_openal()
+    for entry in os.listdir(workdir):
+        path = os.path.join(workdir, entry)
+        if os.path.isdir(path) and not os.path.islink(path):
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                os.remove(path)
+    with open(os.path.join(workdir, "alsoft.conf"), "w") as f:
+        f.write(OPENAL_CONFIG)
     try:
-        with _working_directory(workdir):
+        with _engine_environment(workdir):
             game.init()
     except vzd.ViZDoomNoOpenALSoundException as exc:
         raise gym.error.DependencyNotInstalled(OPENAL_HINT) from exc
