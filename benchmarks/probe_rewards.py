@@ -37,6 +37,8 @@ CAMPAIGN: dict[str, list[str]] = {
     **{f"{g}-incongruity0.2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}']
        for g in GAMES if g != "Paddle"},
     "Paddle-dropout0.2": ["--env", "SEMI/Paddle-AV-v0", "--env-kwargs", '{"sound_dropout": 0.2}'],
+    **{f"{g}-incongruity0.2-stack2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}',
+                                      "--frame-stack", "2"] for g in GAMES if g != "Paddle"},
 }
 KEY_COMPARISONS = ("interaction", "audible vs silent", "incongruent vs congruent")
 
