@@ -12,6 +12,8 @@ Usage::
     python benchmarks/probe_rewards.py                        # the default campaign (see CAMPAIGN)
     python benchmarks/probe_rewards.py --only MazeChase Fetch  # names containing these strings
     python benchmarks/probe_rewards.py --summary-only          # re-tabulate what is there
+    python benchmarks/probe_rewards.py --rewards icm,disagreement,rnd --suffix -baselines \
+        --reward-kwargs '{"gradient_steps": 4}'                # the baselines on SEMI's schedule
 """
 
 from __future__ import annotations
@@ -43,17 +45,18 @@ CAMPAIGN: dict[str, list[str]] = {
 KEY_COMPARISONS = ("interaction", "audible vs silent", "incongruent vs congruent")
 
 
-def run_campaign(names: list[str], rewards: str, seeds: list[str], jobs: int) -> None:
+def run_campaign(names: list[str], rewards: str, seeds: list[str], jobs: int, suffix: str = "",
+                 extra: list[str] | None = None) -> None:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     queue = list(names)
     running: list[tuple[str, subprocess.Popen]] = []
     while queue or running:
         while queue and len(running) < jobs:
             name = queue.pop(0)
-            out = OUT / name
+            out = OUT / f"{name}{suffix}"
             out.mkdir(parents=True, exist_ok=True)
             cmd = [sys.executable, "-m", "semi_gym.probe", *CAMPAIGN[name], "--rewards", rewards,
-                   "--seeds", *seeds, "--out", str(out)]
+                   "--seeds", *seeds, "--out", str(out), *(extra or [])]
             (out / "command.txt").write_text(" ".join(cmd[1:]) + "\n")
             log = (out / "log.txt").open("a")
             print(f"[campaign] start {name}", flush=True)
@@ -116,11 +119,14 @@ def main() -> None:
     p.add_argument("--rewards", default="semi-pa", help="semi-probe --rewards")
     p.add_argument("--seeds", nargs="+", default=list(SEEDS))
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--suffix", default="", help="appended to every output folder name (e.g. -baselines)")
+    p.add_argument("--reward-kwargs", default=None, help="semi-probe --reward-kwargs (JSON)")
     p.add_argument("--summary-only", action="store_true")
     args = p.parse_args()
     if not args.summary_only:
         names = [n for n in CAMPAIGN if args.only is None or any(s in n for s in args.only)]
-        run_campaign(names, args.rewards, args.seeds, args.jobs)
+        extra = ["--reward-kwargs", args.reward_kwargs] if args.reward_kwargs else []
+        run_campaign(names, args.rewards, args.seeds, args.jobs, args.suffix, extra)
     print(summarise())
 
 
