@@ -87,6 +87,31 @@ class AreaResize:
                 for k in range(idx.shape[0])
             ]
 
+        # Work buffers, reused by every call: fresh temporaries of this size (over glibc's
+        # 128 kB mmap threshold for the input) would be page-faulted in on every call.
+        self._x = np.empty((sh, sw * c), np.float32)
+        self._rows_acc = np.empty((dh, sw * c), np.float32)
+        self._rows_tmp = np.empty((dh, sw * c), np.float32)
+        self._cols_acc = np.empty((dh, dw * c), np.float32)
+        self._cols_tmp = np.empty((dh, dw * c), np.float32)
+
+    @staticmethod
+    def _pass(
+        x: np.ndarray,
+        taps: list[tuple[np.ndarray, np.ndarray]],
+        axis: int,
+        acc: np.ndarray,
+        tmp: np.ndarray,
+    ) -> np.ndarray:
+        idx, weight = taps[0]
+        np.take(x, idx, axis=axis, out=acc)
+        acc *= weight
+        for idx, weight in taps[1:]:
+            np.take(x, idx, axis=axis, out=tmp)
+            tmp *= weight
+            acc += tmp
+        return acc
+
     def __call__(self, image: np.ndarray) -> np.ndarray:
         """Return the resized copy of ``image`` (``(H, W, C)`` uint8)."""
         (sh, sw), (dh, dw), c = self.src_hw, self.dst_hw, self.channels
@@ -94,19 +119,12 @@ class AreaResize:
             raise ValueError(f"expected an image of shape {(sh, sw, c)}, got {image.shape}")
         if not self._rows and not self._cols:
             return np.array(image, dtype=np.uint8, copy=True)
-        x = image.reshape(sh, sw * c).astype(np.float32)
-        if self._rows:
-            idx, weight = self._rows[0]
-            rows = np.take(x, idx, axis=0) * weight
-            for idx, weight in self._rows[1:]:
-                rows += np.take(x, idx, axis=0) * weight
-        else:
-            rows = x
+        x = self._x
+        np.copyto(x, image.reshape(sh, sw * c))
+        rows = self._pass(x, self._rows, 0, self._rows_acc, self._rows_tmp) if self._rows else x
         if self._cols:
-            idx, weight = self._cols[0]
-            out = np.take(rows, idx, axis=1) * weight
-            for idx, weight in self._cols[1:]:
-                out += np.take(rows, idx, axis=1) * weight
+            out = self._pass(rows, self._cols, 1, self._cols_acc, self._cols_tmp)
         else:
             out = rows
-        return np.rint(out, out=out).astype(np.uint8).reshape(dh, dw, c)
+        np.rint(out, out=out)
+        return out.astype(np.uint8).reshape(dh, dw, c)
