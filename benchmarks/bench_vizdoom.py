@@ -14,14 +14,15 @@ wrappers included) in two settings:
 
 All run random actions (uniform over NOOP and the buttons), resets included, interleaved in
 rounds in this one process; rates are env steps per wall-clock second (the engine is another
-process, so the Python process's CPU time would miss most of the work) and the medians are
-compared. Last, an ``AsyncVectorEnv`` of 2 subprocesses with the default options (total env steps
+process, so the Python process's CPU time would miss most of the work). The overhead is the
+median over rounds of the round's raw rate over the env's (load drifts between rounds more than
+within one); the rates reported are medians. Last, an ``AsyncVectorEnv`` of 2 subprocesses with the default options (total env steps
 per second of the vector env, 2 engine processes and 2 workers on the machine's cores). Results go
 to ``benchmarks/results/bench_vizdoom.json``.
 
 Usage::
 
-    python benchmarks/bench_vizdoom.py                         # BasicAudio, 3 rounds of 2 s
+    python benchmarks/bench_vizdoom.py                         # BasicAudio, 15 rounds of 0.5 s
     python benchmarks/bench_vizdoom.py --scenario MyWayHome --rounds 5 --seconds 3
 """
 
@@ -33,6 +34,7 @@ import os
 import platform
 import shutil
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -85,7 +87,6 @@ def _raw_rate(game: Any, seconds: float, rng: np.random.Generator) -> float:
     n = game.get_available_buttons_size()
     rows = [[0.0] * n] + [[float(i == j) for j in range(n)] for i in range(n)]
     actions = rng.integers(len(rows), size=100_000).tolist()
-    game.set_seed(int(rng.integers(2**31 - 1)))
     game.new_episode()
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
@@ -101,7 +102,7 @@ def _raw_rate(game: Any, seconds: float, rng: np.random.Generator) -> float:
 
 
 def _env_rate(env: gym.Env, seconds: float, rng: np.random.Generator) -> float:
-    env.reset(seed=int(rng.integers(2**31 - 1)))
+    env.reset()  # unseeded: a seeded reset would restart the engine (seeded once, in main)
     actions = rng.integers(int(env.action_space.n), size=100_000).tolist()
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
@@ -133,8 +134,8 @@ def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark, print a table, write the JSON; return the results."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="BasicAudio", choices=sorted(SCENARIOS))
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--seconds", type=float, default=2.0, help="wall seconds per measurement")
+    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--seconds", type=float, default=0.5, help="wall seconds per measurement")
     parser.add_argument(
         "--out", default=str(Path(__file__).parent / "results" / "bench_vizdoom.json")
     )
@@ -154,6 +155,8 @@ def main(argv: list[str] | None = None) -> dict:
     default_name = "ViZDoom raw loop, ViZDoom's default engine settings (dither on)"
     rates: dict[str, list[float]] = {raw_name: [], **{name: [] for name in envs}}
     rates[default_name] = []
+    for env in envs.values():
+        env.reset(seed=int(rng.integers(2**31 - 1)))
     try:
         for _ in range(args.rounds):
             rates[raw_name].append(_raw_rate(game, args.seconds, rng))
@@ -167,15 +170,16 @@ def main(argv: list[str] | None = None) -> dict:
             env.close()
         for path in (workdir, default_workdir):
             shutil.rmtree(path, ignore_errors=True)
-    base = statistics.median(rates[raw_name])
     rows = []
     for name, values in rates.items():
-        med = statistics.median(values)
+        # The ratio of each round's raw rate to the env's, then the median over rounds: the load
+        # of a shared machine drifts between rounds far more than within one.
+        ratios = [raw / env for raw, env in zip(rates[raw_name], values, strict=True)]
         rows.append(
             {
                 "env": name,
-                "steps_per_s": med,
-                "overhead_vs_raw": base / med,
+                "steps_per_s": statistics.median(values),
+                "overhead_vs_raw": statistics.median(ratios),
                 "rounds": values,
             }
         )
@@ -194,7 +198,9 @@ def main(argv: list[str] | None = None) -> dict:
         ratio = "" if row["overhead_vs_raw"] is None else f"{row['overhead_vs_raw']:8.2f}"
         print(f"{row['env']:70s} {row['steps_per_s']:9,.0f} {ratio}")
     result = {
-        "command": "python benchmarks/bench_vizdoom.py " + " ".join(argv or []),
+        "command": " ".join(
+            ["python benchmarks/bench_vizdoom.py", *(sys.argv[1:] if argv is None else argv)]
+        ),
         "args": vars(args),
         "machine": platform.platform(),
         "cpus": os.cpu_count(),
