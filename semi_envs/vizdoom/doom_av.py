@@ -84,9 +84,9 @@ class DoomAVEnv(gym.Env):
     | `image` | `(h, w, 3)`, default `(64, 64, 3)` | uint8 | [0, 255] | the screen after the step, RGB, area-averaged from the rendered resolution (160x120 for sizes up to that) |
     | `audio` | `(channels, n)`, default `(2, 1829)` | float32 | [-1, 1] | every tic's sound of the step, left then right (mono mix with `audio_channels=1`) |
 
-    `n = round(frame_skip * source_rate / 35 * sample_rate / source_rate)`: ViZDoom records at
-    the lowest of 11,025 / 22,050 / 44,100 Hz at or above `sample_rate` (22,050 Hz for the
-    default 16 kHz) and the step's samples are resampled to exactly `n` (16,003.75 Hz effective
+    `n = round(frame_skip * sample_rate / 35)`: ViZDoom records at the lowest of 11,025 /
+    22,050 / 44,100 Hz at or above `sample_rate` (22,050 Hz for the default 16 kHz) and the
+    step's `frame_skip * rate / 35` samples are resampled to exactly `n` (16,003.75 Hz effective
     at 16 kHz and `frame_skip=4`; the native rates are returned unresampled: `(2, 2520)` at
     22,050 Hz). The sound is ViZDoom's own mix (OpenAL, positional: a sound to the player's left
     is louder on the left channel). The reset observation's audio is silence: at the start of an
@@ -124,8 +124,9 @@ class DoomAVEnv(gym.Env):
     BasicAudio's target is an invisible, immobile Cacodemon that plays its sight sound in a loop
     (the scenario's cue: it is found by ear), so its idle steps are not silent; the other
     scenarios are silent when nothing happens. The pistol fires 4 tics after ATTACK is pressed:
-    at `frame_skip=4` the shot (its sound, the ammo and the -5) comes in the step after the press. Episodes that reach the scenario's timeout
-    (`episode_timeout`, in tics) are truncated, all other ends terminate.
+    at `frame_skip=4` the shot (its sound, the ammo and BasicAudio's -5) comes in the step after
+    the press. Episodes that reach the scenario's timeout (`episode_timeout`, in tics) are
+    truncated, all other ends terminate.
 
     `info` holds the engine's game variables after the step: `health`, `armor`, `kills`, `ammo`
     (of the selected weapon), `dead`, `position_x`, `position_y`, `position_z`, `angle`
