@@ -12,7 +12,9 @@ What this module takes care of, so that the env stays about observations:
 * **No dither.** openal-soft dithers its 16-bit output by default: +-1 step of noise on every
   sample, silence included, drawn from a generator whose state depends on everything mixed
   since the device opened. Every game's OpenAL reads a config (``ALSOFT_CONF``, in its private
-  folder) with ``dither = false``: silence is exact zeros and the samples are the plain mix.
+  folder) with ``dither = false``: silence is exact zeros and the samples are the plain mix
+  (a ``ALSOFT_CONF`` of the user's own is therefore not read by the engine; the system's and the
+  user's ``alsoft.conf`` files still are, this one last).
 * **Music.** ``music=False`` adds ``+snd_musicvolume 0``. Measured with vizdoom 1.3.2 on Linux,
   the audio buffer carries no music in any bundled scenario even with music on (the buffers of
   ``music=True`` and ``music=False`` are identical, and ``my_way_home`` is exact silence at rest):
