@@ -42,7 +42,8 @@ CAMPAIGN: dict[str, list[str]] = {
     **{f"{g}-incongruity0.2-stack2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}',
                                       "--frame-stack", "2"] for g in GAMES if g != "Paddle"},
 }
-KEY_COMPARISONS = ("interaction", "audible vs silent", "incongruent vs congruent")
+KEY_COMPARISONS = ("interaction", "audible vs silent", "incongruent vs congruent",
+                   "incongruent vs congruent, same sound")
 
 
 def run_campaign(names: list[str], rewards: str, seeds: list[str], jobs: int, suffix: str = "",

@@ -27,6 +27,8 @@ comparison                  flagged steps vs the others
 ``incongruent vs congruent``  among steps with a sounded event (audible, or made silent by the knob):
                             the incongruity knob swapped or dropped a sound (``info["incongruent"]``),
                             vs congruent ones
+``..., same sound``         the same, counting only pairs of steps whose new audio windows are identical
+                            (a swapped sound against the same sound where it belongs)
 ==========================  ==========================================================================
 
 Outputs in ``--out`` (default ``runs/probe/<env>``): ``probe.csv`` (one row per seed, reward,
@@ -276,10 +278,38 @@ def comparisons(flags: Mapping[str, np.ndarray], min_count: int = 10) -> dict[st
             if (f & pool).sum() >= min_count and (pool & ~f).sum() >= min_count}
 
 
-def compare(scores: Mapping[str, np.ndarray], flags: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
-    """One row per (component, comparison): counts, means, ratio and AUC."""
+def stratified_auc(scores: np.ndarray, positive: np.ndarray, groups: np.ndarray) -> float:
+    """AUC over the (positive, negative) pairs **within** each group only (ties count one half).
+
+    Example:
+        >>> stratified_auc(np.array([1.0, 2.0, 10.0, 11.0]), np.array([False, True, False, True]),
+        ...                np.array([0, 0, 1, 1]))
+        1.0
+    """
+    wins = pairs = 0.0
+    for g in np.unique(groups):
+        inside = groups == g
+        n_pos, n_neg = int(positive[inside].sum()), int((~positive[inside]).sum())
+        if n_pos and n_neg:
+            wins += auc(scores[inside], positive[inside]) * n_pos * n_neg
+            pairs += n_pos * n_neg
+    return wins / pairs if pairs else float("nan")
+
+
+def compare(scores: Mapping[str, np.ndarray], flags: Mapping[str, np.ndarray],
+            sounds: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """One row per (component, comparison): counts, means, ratio and AUC.
+
+    With ``sounds`` (an id per step of its exact audio window), ``incongruent vs congruent`` gets
+    a twin, ``same sound``: its AUC counts only pairs of steps that sound exactly alike, so it
+    asks whether the reward knows that a sound does not fit the picture, apart from which sound
+    it is.
+    """
     rows = []
-    for comp_name, (flagged, pool) in comparisons(flags).items():
+    found = comparisons(flags)
+    if sounds is not None and "incongruent vs congruent" in found:
+        found["incongruent vs congruent, same sound"] = found["incongruent vs congruent"]
+    for comp_name, (flagged, pool) in found.items():
         for component, values in scores.items():
             v = np.asarray(values, np.float64)
             pos, neg = v[flagged], v[pool & ~flagged]
@@ -287,7 +317,8 @@ def compare(scores: Mapping[str, np.ndarray], flags: Mapping[str, np.ndarray]) -
             rows.append({"component": component, "comparison": comp_name, "n_flagged": int(pos.size),
                          "n_other": int(neg.size), "mean_flagged": float(pos.mean()), "mean_other": mean_neg,
                          "ratio": float(pos.mean() / mean_neg) if mean_neg != 0 else float("nan"),
-                         "auc": auc(v[pool], flagged[pool])})
+                         "auc": stratified_auc(v[pool], flagged[pool], sounds[pool]) if comp_name.endswith("same sound")
+                         else auc(v[pool], flagged[pool])})
     return rows
 
 
@@ -341,11 +372,17 @@ def probe_one(config: ProbeConfig, spec: str, seed: int, train: Rollout, heldout
     start = time.perf_counter()
     scores, flags = _score_heldout(reward, heldout)
     score_s = time.perf_counter() - start
+    audio = next((k for k, kind in (env_meta.get("modalities") or {}).items() if kind == "audio"), None)
+    sounds = None
+    if audio is not None:
+        _, _, nxt, _ = heldout.transitions()
+        window = nxt[audio].reshape(len(nxt[audio]), -1, nxt[audio].shape[-1])[:, -1]
+        sounds = np.unique(window, axis=0, return_inverse=True)[1].reshape(-1)
     updates = sum(term.num_updates for _, _, term in reward.terms())
     run = {"env": config.env, "reward": spec, "seed": seed, "train_transitions": int(train.valid.sum()),
            "heldout_transitions": int(heldout.valid.sum()), "gradient_steps": int(updates),
            "train_seconds": round(train_s, 2), "score_seconds": round(score_s, 2), **_alignment(reward, heldout)}
-    rows = [{"env": config.env, "reward": spec, "seed": seed, **r} for r in compare(scores, flags)]
+    rows = [{"env": config.env, "reward": spec, "seed": seed, **r} for r in compare(scores, flags, sounds)]
     return rows, run
 
 
