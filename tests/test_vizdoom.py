@@ -94,6 +94,49 @@ def test_registered_only_where_vizdoom_imports():
         assert not ids & set(gym.registry)
 
 
+def _area_matrix(src: int, dst: int) -> np.ndarray:
+    m = np.zeros((dst, src))
+    scale = src / dst
+    for i in range(dst):
+        lo, hi = i * scale, (i + 1) * scale
+        for j in range(int(np.floor(lo)), int(np.ceil(hi))):
+            m[i, j] = max(0.0, min(hi, j + 1) - max(lo, j)) / scale
+    return m
+
+
+@pytest.mark.parametrize("dst", [(64, 64), (84, 84), (120, 160), (30, 40), (200, 300), (64, 160)])
+def test_area_resize_matches_a_dense_reference(dst):
+    from semi_envs.vizdoom.image import AreaResize
+
+    img = np.random.default_rng(0).integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    resize = AreaResize((120, 160), dst)
+    rows, cols = _area_matrix(120, dst[0]), _area_matrix(160, dst[1])
+    ref = np.einsum("ih,hwc->iwc", rows, img.astype(np.float64))
+    ref = np.einsum("iwc,jw->ijc", ref, cols)
+    out = resize(img)
+    assert out.shape == (*dst, 3) and out.dtype == np.uint8
+    assert np.abs(out.astype(np.float64) - ref).max() <= 0.5 + 1e-3  # rounding only
+    assert resize.integer == (dst != (84, 84))  # 84: p = 10 and 40, too large for 16 bits
+
+
+def test_step_audio_keeps_tones_and_length():
+    from semi_envs.vizdoom.audio import StepAudio
+
+    for tics, source, rate in [(4, 22050, 16000), (1, 11025, 8000), (3, 44100, 48000)]:
+        conv = StepAudio(tics, source, rate)
+        assert conv.n_out == round(tics * rate / 35)
+        t = np.arange(conv.n_in) / source
+        tone = (np.sin(2 * np.pi * 500 * t) * 16000).astype(np.int16)
+        out = conv(np.stack([tone, -tone], axis=1))
+        assert out.shape == (2, conv.n_out) and out.dtype == np.float32
+        t_out = (np.arange(conv.n_out) + 0.5) / conv.n_out * (conv.n_in / source) - 0.5 / source
+        expected = np.sin(2 * np.pi * 500 * t_out) * 16000 / 32768
+        np.testing.assert_allclose(out[0, 2:-2], expected[2:-2], atol=0.01)
+        np.testing.assert_allclose(out[1], -out[0], atol=1e-6)
+    with pytest.raises(ValueError, match="audio buffer of shape"):
+        StepAudio(4, 22050, 16000)(np.zeros((100, 2), np.int16))
+
+
 # ---------------------------------------------------------------------- spaces and options
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_spaces_and_actions(vizdoom, name):
