@@ -116,7 +116,6 @@ def test_area_resize_matches_a_dense_reference(dst):
     out = resize(img)
     assert out.shape == (*dst, 3) and out.dtype == np.uint8
     assert np.abs(out.astype(np.float64) - ref).max() <= 0.5 + 1e-3  # rounding only
-    assert resize.integer == (dst != (84, 84))  # 84: p = 10 and 40, too large for 16 bits
 
 
 def test_step_audio_keeps_tones_and_length():

@@ -2,8 +2,9 @@
 
 ViZDoom renders at fixed resolutions (the smallest is 160 x 120), so a 64 x 64 observation is a
 downscale. :class:`AreaResize` averages every output pixel over the input area it covers, each
-input pixel weighted by its overlap (the box filter of ``cv2.INTER_AREA`` / PIL ``BOX``), as two
-separable passes of a few precomputed taps: rows first (contiguous row gathers), then columns.
+input pixel weighted by its overlap (the box filter of ``cv2.INTER_AREA`` / PIL ``BOX``), in two
+separable passes, rows first: a matrix product per axis where the sizes share a large common
+divisor (160x120 to 64x64: about 50 microseconds), precomputed gathered taps otherwise.
 
 Example:
     >>> import numpy as np
@@ -16,6 +17,7 @@ Example:
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -48,10 +50,13 @@ def area_taps(src: int, dst: int) -> tuple[np.ndarray, np.ndarray]:
 class AreaResize:
     """Resizes ``(H, W, C)`` uint8 images to ``(h, w, C)`` by exact area averaging.
 
-    Along an axis resized from ``src`` to ``dst`` pixels every weight is a multiple of ``1 / p``,
-    ``p = src / gcd(src, dst)`` (15 for 120 -> 64 rows, 5 for 160 -> 64 columns). Where
-    ``255 * p_rows * p_cols`` fits 16 bits the passes run on uint16 with integer weights and the
-    sums are divided once at the end (the same result, 15 to 40% faster); otherwise on float32.
+    An axis resized from ``src`` to ``dst`` pixels splits into ``g = gcd(src, dst)`` identical
+    groups of ``p = src / g`` input and ``q = dst / g`` output pixels (15 -> 8 for 120 -> 64
+    rows, 5 -> 2 for 160 -> 64 columns). Where ``q`` is small (at most
+    :attr:`GROUPED_MAX_OUT`) the axis is one matrix product with the ``(q, p)`` weights of a
+    group (a batched product for rows, a block-diagonal one over the channels for columns);
+    otherwise a few gathered taps per output pixel (:func:`area_taps`). Both compute the exact
+    area average in float32 and round to nearest.
 
     Args:
         src_hw: input ``(height, width)``.
@@ -59,78 +64,75 @@ class AreaResize:
         channels: image channels ``C``.
     """
 
+    #: Largest ``q`` (output pixels per group) resized by a matrix product.
+    GROUPED_MAX_OUT = 32
+
     def __init__(self, src_hw: tuple[int, int], dst_hw: tuple[int, int], channels: int = 3) -> None:
         self.src_hw = (int(src_hw[0]), int(src_hw[1]))
         self.dst_hw = (int(dst_hw[0]), int(dst_hw[1]))
         self.channels = int(channels)
         (sh, sw), (dh, dw), c = self.src_hw, self.dst_hw, self.channels
-        p_rows = sh // math.gcd(sh, dh) if sh != dh else 1
-        p_cols = sw // math.gcd(sw, dw) if sw != dw else 1
-        self.integer = 255 * p_rows * p_cols <= np.iinfo(np.uint16).max
-        dtype = np.uint16 if self.integer else np.float32
-        self._scale = np.float32(1.0 / (p_rows * p_cols)) if self.integer else None
-        self._rows: list[tuple[np.ndarray, np.ndarray]] = []
-        self._cols: list[tuple[np.ndarray, np.ndarray]] = []
-        if sh != dh:
-            idx, weight = area_taps(sh, dh)
-            weight = self._weights(weight, p_rows)
-            # Weights pre-broadcast to the full operand shape: same-shape products are several
-            # times cheaper than broadcast ones at these sizes.
-            self._rows = [
+        self._rows = self._plan(sh, dh, rows=True)
+        self._cols = self._plan(sw, dw, rows=False)
+        # A reused float input: a fresh one (over glibc's 128 kB mmap threshold at 160x120)
+        # would be page-faulted in on every call.
+        self._x = np.empty((sh, sw * c), np.float32)
+
+    def _plan(self, src: int, dst: int, rows: bool) -> tuple[str, Any] | None:
+        """How to resize one axis: None, ``("grouped", weights)`` or ``("taps", taps)``."""
+        if src == dst:
+            return None
+        (_, sw), (dh, _), c = self.src_hw, self.dst_hw, self.channels
+        g = math.gcd(src, dst)
+        p, q = src // g, dst // g
+        idx, weight = area_taps(src, dst)
+        if q <= self.GROUPED_MAX_OUT:
+            local = np.zeros((q, p))  # the first group's weights; every group has the same
+            for k in range(idx.shape[0]):
+                for j in range(q):
+                    if weight[k, j] > 0:
+                        local[j, idx[k, j]] += weight[k, j]
+            if rows:
+                return ("grouped", (g, p, local.astype(np.float32)))
+            block = np.zeros((p * c, q * c), np.float32)  # (column, channel) -> same channel
+            for ch in range(c):
+                block[ch::c, ch::c] = local.T
+            return ("grouped", (g, p, block))
+        # Weights pre-broadcast to the operand shape: same-shape products are several times
+        # cheaper than broadcast ones at these sizes. Columns are gathered as flat
+        # (column, channel) indices of (h, W * C) rows.
+        if rows:
+            taps = [
                 (
                     np.ascontiguousarray(idx[k]),
                     np.ascontiguousarray(
-                        np.broadcast_to(weight[k][:, None], (dh, sw * c)), dtype=dtype
+                        np.broadcast_to(weight[k][:, None], (dh, sw * c)), dtype=np.float32
                     ),
                 )
                 for k in range(idx.shape[0])
             ]
-        if sw != dw:
-            idx, weight = area_taps(sw, dw)
-            weight = self._weights(weight, p_cols)
-            # Columns are gathered as flat (column, channel) indices of (h, W * C) rows, which
-            # is cheaper than gathering (C,)-sized chunks along the middle axis.
-            self._cols = [
+        else:
+            taps = [
                 (
                     np.ascontiguousarray((idx[k][:, None] * c + np.arange(c)).reshape(-1)),
                     np.ascontiguousarray(
-                        np.broadcast_to(weight[k][None, :, None], (dh, dw, c)).reshape(dh, dw * c),
-                        dtype=dtype,
+                        np.broadcast_to(weight[k][None, :, None], (dh, dst, c)).reshape(
+                            dh, dst * c
+                        ),
+                        dtype=np.float32,
                     ),
                 )
                 for k in range(idx.shape[0])
             ]
-
-        # Work buffers, reused by every call: fresh temporaries of this size (over glibc's
-        # 128 kB mmap threshold for a float input) would be page-faulted in on every call.
-        self._x = np.empty((sh, sw * c), dtype)
-        self._rows_acc = np.empty((dh, sw * c), dtype)
-        self._rows_tmp = np.empty((dh, sw * c), dtype)
-        self._cols_acc = np.empty((dh, dw * c), dtype)
-        self._cols_tmp = np.empty((dh, dw * c), dtype)
-        self._out = np.empty((dh, dw * c), np.float32)
-
-    def _weights(self, weight: np.ndarray, p: int) -> np.ndarray:
-        if not self.integer:
-            return weight
-        scaled = np.rint(weight * p)
-        if not np.allclose(scaled, weight * p, atol=1e-6):  # pragma: no cover - by construction
-            raise AssertionError("area weights are not multiples of 1 / p")
-        return scaled
+        return ("taps", taps)
 
     @staticmethod
-    def _pass(
-        x: np.ndarray,
-        taps: list[tuple[np.ndarray, np.ndarray]],
-        axis: int,
-        acc: np.ndarray,
-        tmp: np.ndarray,
-    ) -> np.ndarray:
+    def _taps(x: np.ndarray, taps: list[tuple[np.ndarray, np.ndarray]], axis: int) -> np.ndarray:
         idx, weight = taps[0]
-        np.take(x, idx, axis=axis, out=acc)
+        acc = np.take(x, idx, axis=axis)
         acc *= weight
         for idx, weight in taps[1:]:
-            np.take(x, idx, axis=axis, out=tmp)
+            tmp = np.take(x, idx, axis=axis)
             tmp *= weight
             acc += tmp
         return acc
@@ -140,16 +142,22 @@ class AreaResize:
         (sh, sw), (dh, dw), c = self.src_hw, self.dst_hw, self.channels
         if image.shape != (sh, sw, c):
             raise ValueError(f"expected an image of shape {(sh, sw, c)}, got {image.shape}")
-        if not self._rows and not self._cols:
+        if self._rows is None and self._cols is None:
             return np.array(image, dtype=np.uint8, copy=True)
         x = self._x
         np.copyto(x, image.reshape(sh, sw * c))
-        rows = self._pass(x, self._rows, 0, self._rows_acc, self._rows_tmp) if self._rows else x
-        if self._cols:
-            out = self._pass(rows, self._cols, 1, self._cols_acc, self._cols_tmp)
+        if self._rows is None:
+            out = x
+        elif self._rows[0] == "grouped":
+            g, p, local = self._rows[1]
+            out = np.matmul(local, x.reshape(g, p, sw * c)).reshape(dh, sw * c)
         else:
-            out = rows
-        if self._scale is not None:
-            out = np.multiply(out, self._scale, out=self._out)
-        np.rint(out, out=out)
+            out = self._taps(x, self._rows[1], axis=0)
+        if self._cols is not None:
+            if self._cols[0] == "grouped":
+                g, p, block = self._cols[1]
+                out = (out.reshape(dh * g, p * c) @ block).reshape(dh, dw * c)
+            else:
+                out = self._taps(out, self._cols[1], axis=1)
+        out = np.rint(out, out=out) if out is not x else np.rint(out)
         return out.astype(np.uint8).reshape(dh, dw, c)
