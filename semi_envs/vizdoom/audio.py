@@ -117,22 +117,25 @@ class StepAudio:
         self.effective_rate = self.n_out * VIZDOOM_TIC_RATE / self.tics
         scale = 1.0 / 32768.0 if channels == 2 else 0.5 / 32768.0
         if self.n_out == self.n_in:
-            self._taps: list[tuple[np.ndarray, np.ndarray]] = []
-            self._scale = np.float32(scale)
+            idx, weight = np.arange(self.n_in)[None, :], np.ones((1, self.n_in))
         else:
             idx, weight = _triangle_taps(self.n_in, self.n_out)
-            # Weights pre-scaled and pre-broadcast: same-shape products are much cheaper than
-            # broadcast ones for these small arrays.
-            self._taps = [
-                (
-                    np.ascontiguousarray(idx[k]),
-                    np.ascontiguousarray(
-                        np.broadcast_to(weight[k] * scale, (self.channels, self.n_out)),
-                        dtype=np.float32,
-                    ),
-                )
-                for k in range(idx.shape[0])
-            ]
+        # Gathers from the flat buffer: stereo is interleaved (L0, R0, L1, ...), so the flat
+        # indices 2 i (left) then 2 i + 1 (right) give the channels-first output directly.
+        # Weights are pre-scaled and pre-broadcast: same-shape products are much cheaper than
+        # broadcast ones for these small arrays.
+        if channels == 2:
+            flat = [np.concatenate([2 * idx[k], 2 * idx[k] + 1]) for k in range(idx.shape[0])]
+            weights = [np.concatenate([weight[k], weight[k]]) for k in range(idx.shape[0])]
+        else:
+            flat = [idx[k] for k in range(idx.shape[0])]
+            weights = [weight[k] for k in range(idx.shape[0])]
+        self._taps = [
+            (np.ascontiguousarray(f, dtype=np.intp), np.ascontiguousarray(w * scale, np.float32))
+            for f, w in zip(flat, weights, strict=True)
+        ]
+        self._x = np.empty(self.n_in * 2 if channels == 2 else self.n_in, np.float32)
+        self._native = np.float32(scale) if self.n_out == self.n_in else None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -149,15 +152,24 @@ class StepAudio:
             raise ValueError(
                 f"expected a ViZDoom audio buffer of shape {(self.n_in, 2)}, got {buffer.shape}"
             )
+        if self._native is not None:  # no resampling: convert and scale
+            if self.channels == 2:
+                out = np.ascontiguousarray(buffer.T, dtype=np.float32)
+            else:
+                out = np.add(buffer[:, 0], buffer[:, 1], dtype=np.float32)[None, :]
+            out *= self._native
+            return np.clip(out, -1.0, 1.0, out=out)
+        x = self._x
         if self.channels == 2:
-            x = buffer.T.astype(np.float32)
+            np.copyto(x, buffer.reshape(-1))
         else:
-            x = buffer.astype(np.float32).sum(axis=1)[None, :]
-        if not self._taps:
-            x *= self._scale
-            return np.clip(x, -1.0, 1.0, out=x)
+            np.add(buffer[:, 0], buffer[:, 1], out=x, dtype=np.float32)
         idx, weight = self._taps[0]
-        out = np.take(x, idx, axis=1) * weight
+        out = np.take(x, idx)
+        out *= weight
         for idx, weight in self._taps[1:]:
-            out += np.take(x, idx, axis=1) * weight
-        return np.clip(out, -1.0, 1.0, out=out)
+            tmp = np.take(x, idx)
+            tmp *= weight
+            out += tmp
+        np.clip(out, -1.0, 1.0, out=out)
+        return out.reshape(self.channels, self.n_out)
