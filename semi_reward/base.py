@@ -95,6 +95,7 @@ from torch import nn
 
 from semi_reward.buffer import ReplayBuffer
 from semi_reward.modalities import resolve_modalities
+from semi_reward.persistence import read_file, write_file
 from semi_reward.utils import (
     ActionCodec,
     batch_size_of,
@@ -141,6 +142,35 @@ def rebuild_reward(spec: Mapping[str, Any], base: type, device: str | torch.devi
     if device is not None:
         kwargs["device"] = device
     return klass(*spec["init_args"], **kwargs)
+
+
+def _check_reward_state(state: Any, what: str) -> None:
+    """Raise when ``state`` is not a reward state (e.g. a wrapper's state or something else)."""
+    if isinstance(state, Mapping) and "reward" in state and "normalizers" in state:
+        raise ValueError(
+            f"{what} is an env wrapper's state (reward + normalizers, written by wrapper.save()), not a "
+            "reward's. Fix: load it with wrapper.load(path) on an IntrinsicRewardWrapper / "
+            "VectorIntrinsicRewardWrapper / VecIntrinsicReward, or pass state['reward'] here."
+        )
+    if not (isinstance(state, Mapping) and "class" in state and "init_args" in state):
+        raise ValueError(
+            f"{what} is not a reward state (got {type(state).__name__}). Fix: pass what "
+            "IntrinsicReward.state_dict() returned, or load files with IntrinsicReward.load(path)."
+        )
+
+
+def _check_spaces(saved: Any, have: Mapping[str, Any], what: str) -> None:
+    """Raise when the saved modality spaces differ from this reward's (``saved`` None: not recorded)."""
+    if not isinstance(saved, Mapping):
+        return
+    if list(saved) != list(have) or any(have[k] != saved[k] for k in saved):
+        diff = [f"{k!r}: saved {saved.get(k)}, here {have.get(k)}" for k in dict.fromkeys([*saved, *have])
+                if saved.get(k) is None or have.get(k) is None or saved.get(k) != have.get(k)]
+        raise ValueError(
+            f"{what} was saved for other observations ({'; '.join(diff[:4])}). Fix: load it into a reward "
+            "built for the env it was trained on (same observation keys, shapes and dtypes, e.g. the "
+            "same image_size and frame stack)."
+        )
 
 
 class IntrinsicReward(abc.ABC):
@@ -209,6 +239,12 @@ class IntrinsicReward(abc.ABC):
                                 ("batch_size", batch_size, 2), ("learning_starts", learning_starts, 0),
                                 ("train_freq", train_freq, 1), ("gradient_steps", gradient_steps, 0)):
             require_int(arg, value, low)
+        if int(buffer_size) < int(batch_size):
+            raise ValueError(
+                f"buffer_size={buffer_size} is smaller than batch_size={batch_size}: every minibatch would "
+                f"hold at most {buffer_size} distinct transitions, not {batch_size}. Fix: pass "
+                f"buffer_size >= batch_size (e.g. buffer_size={max(int(batch_size), 10_000)}) or a smaller batch_size."
+            )
         if not learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {learning_rate!r}")
         if train_on not in TRAIN_ON:
@@ -265,25 +301,41 @@ class IntrinsicReward(abc.ABC):
 
     # ----------------------------------------------------------------- input handling
     def _validate(self, obs, actions, next_obs, fields: tuple[str, ...]):
+        """Validate ``fields`` (required) and every other field passed; one row count for all.
+
+        Returns ``(obs, actions, next_obs)`` with the fields not in ``fields`` set to ``None``.
+        """
         b = None
         out = {}
+        given = {"obs": obs is not None, "actions": actions is not None, "next_obs": next_obs is not None}
         for field, value in (("next_obs", next_obs), ("obs", obs)):
-            if field in fields:
+            if field in fields or given[field]:
                 if value is None:
                     raise ValueError(f"{type(self).__name__} needs {field}; pass the batch of observations")
                 out[field] = validate_observations(value, self.observation_space, self.modality_keys, field, b)
                 b = batch_size_of(out[field])
             else:
                 out[field] = None
-        if "actions" in fields:
+        if "actions" in fields or given["actions"]:
             if actions is None:
                 raise ValueError(f"{type(self).__name__} needs the actions; pass one action per transition")
             if b is None:
                 b = len(np.asarray(actions))
+            a = np.asarray(actions) if not isinstance(actions, torch.Tensor) else actions.detach().cpu().numpy()
+            if a.ndim == 0 or a.shape[0] != b:
+                raise ValueError(
+                    f"actions have {a.shape[0] if a.ndim else 'no'} rows but the observations have {b}. "
+                    "Fix: pass one action per transition (obs, actions and next_obs with the same first axis)."
+                )
             out["actions"] = validate_actions(actions, self.action_space, b)
         else:
             out["actions"] = None
-        return out["obs"], out["actions"], out["next_obs"]
+        if b == 0:
+            raise ValueError(
+                f"{type(self).__name__} got a batch of 0 transitions. Fix: skip the call when there is "
+                "nothing to score (the env wrappers do), or pass at least one row."
+            )
+        return tuple(out[f] if f in fields else None for f in ("obs", "actions", "next_obs"))
 
     def _to_device(self, obs, actions, next_obs):
         o = None if obs is None else to_tensor_dict(obs, self.device)
@@ -494,6 +546,7 @@ class IntrinsicReward(abc.ABC):
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
             "init_args": args,
             "init_kwargs": kwargs,
+            "modality_spaces": self.modality_spaces(),
             "nets": {k: v.detach().cpu().clone() for k, v in self.nets.state_dict().items()},
             "optimizer": None if self.optimizer is None else self.optimizer.state_dict(),
             "counters": {"num_observed": self.num_observed, "num_updates": self.num_updates,
@@ -504,13 +557,57 @@ class IntrinsicReward(abc.ABC):
             "extra": self._extra_state(),
         }
 
-    def load_state_dict(self, state: Mapping) -> None:
-        """Restore :meth:`state_dict` into this (identically constructed) reward."""
+    def modality_spaces(self) -> dict[str, spaces.Space]:
+        """``{key: space}`` of the observation keys the reward reads (saved, and checked on load)."""
+        return {k: self.observation_space.spaces[k] for k in self.modality_keys}
+
+    def check_state_dict(self, state: Any, what: str = "the state") -> None:
+        """Raise a clear error, changing nothing, when ``state`` cannot be loaded into this reward.
+
+        Checks that ``state`` is a reward state (not a wrapper's), of this reward's class, format,
+        observation space (the modality keys' spaces) and network shapes.
+        """
+        _check_reward_state(state, what)
+        mine = f"{type(self).__module__}:{type(self).__qualname__}"
+        if state["class"] != mine:
+            raise ValueError(
+                f"{what} holds a {state['class']}, this reward is a {mine}. Fix: load it with "
+                "semi_reward.IntrinsicReward.load(path), which rebuilds the saved class."
+            )
         if state.get("format") != _FORMAT:
             raise ValueError(
                 f"unknown reward state format {state.get('format')!r} (this version reads format {_FORMAT}). "
                 "Fix: load a file written by IntrinsicReward.save / state_dict() of this semi_reward version."
             )
+        _check_spaces(state.get("modality_spaces"), self.modality_spaces(), what)
+        capacity = (state.get("buffer") or {}).get("capacity", self.buffer.capacity)
+        if int(capacity) != self.buffer.capacity:
+            raise ValueError(
+                f"{what} was saved with buffer_size={capacity}, this reward has {self.buffer.capacity}. Fix: "
+                f"build the reward with buffer_size={capacity}, or rebuild it with IntrinsicReward.load(path)."
+            )
+        have = self.nets.state_dict()
+        saved = state.get("nets")
+        if not isinstance(saved, Mapping):
+            raise ValueError(f"{what} has no network weights ('nets'). Fix: pass a state from state_dict().")
+        missing, unexpected = sorted(set(have) - set(saved)), sorted(set(saved) - set(have))
+        wrong = [f"{k}: saved {tuple(saved[k].shape)}, here {tuple(v.shape)}" for k, v in have.items()
+                 if k in saved and tuple(getattr(saved[k], "shape", ())) != tuple(v.shape)]
+        if missing or unexpected or wrong:
+            details = "; ".join(filter(None, [
+                f"missing {missing[:4]}" if missing else "", f"unexpected {unexpected[:4]}" if unexpected else "",
+                f"shape mismatch {wrong[:4]}" if wrong else ""]))
+            raise ValueError(
+                f"{what} was saved by a {type(self).__name__} built with other options ({details}). Fix: build "
+                "the reward with the options it was saved with, or rebuild it with IntrinsicReward.load(path)."
+            )
+
+    def load_state_dict(self, state: Mapping) -> None:
+        """Restore :meth:`state_dict` into this (identically constructed) reward.
+
+        The state is checked first (:meth:`check_state_dict`): a mismatch raises and changes nothing.
+        """
+        self.check_state_dict(state)
         self.nets.load_state_dict(state["nets"])
         if self.optimizer is not None and state.get("optimizer") is not None:
             self.optimizer.load_state_dict(state["optimizer"])
@@ -525,28 +622,58 @@ class IntrinsicReward(abc.ABC):
         self.nets.eval()
 
     def save(self, path: str | os.PathLike, include_buffer: bool = False) -> None:
-        """Write :meth:`state_dict` to one file (``torch.save``)."""
-        torch.save(self.state_dict(include_buffer=include_buffer), path)
+        """Write :meth:`state_dict` to one file, tagged ``"reward"`` with a checksum
+        (:mod:`semi_reward.persistence`)."""
+        write_file(path, "reward", self.state_dict(include_buffer=include_buffer))
+
+    def load_file(self, path: str | os.PathLike) -> None:
+        """Load a file :meth:`save` wrote into this (identically built) reward.
+
+        Refuses, changing nothing, a damaged file, a wrapper's file, a file of another reward
+        class or options, or one saved for another observation space.
+        """
+        state = read_file(path, "reward", f"{type(self).__name__}.load_file")
+        self.check_state_dict(state, what=repr(os.fspath(path)))
+        self.load_state_dict(state)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, device: str | torch.device | None = None) -> IntrinsicReward:
+    def load(cls, path: str | os.PathLike, device: str | torch.device | None = None, *,
+             observation_space: spaces.Dict | None = None) -> IntrinsicReward:
         """Rebuild a saved reward (its own class) from ``path``; ``device`` overrides the saved one.
+
+        Args:
+            path: a file written by :meth:`save` (not a wrapper's ``save``: load that with
+                ``wrapper.load(path)``).
+            device: where to put the rebuilt reward (default: the saved device).
+            observation_space: when given, the env's observation space: a file saved for other
+                observations is refused.
 
         The file is unpickled (it holds the Gymnasium spaces): load only files you trust.
         """
-        state = torch.load(path, map_location="cpu", weights_only=False)
-        obj = rebuild_reward(state, cls, device, what=str(path))
+        what = repr(os.fspath(path))
+        state = read_file(path, "reward", f"{cls.__name__}.load")
+        _check_reward_state(state, what)
+        if observation_space is not None:
+            keys = state.get("modality_spaces")
+            if isinstance(keys, Mapping):
+                have = {k: observation_space.spaces.get(k) for k in keys} if isinstance(observation_space, spaces.Dict) else {}
+                _check_spaces(keys, have, what)
+        obj = rebuild_reward(state, cls, device, what=what)
         try:
-            obj.load_state_dict(state)
-        except RuntimeError:
+            obj.check_state_dict(state, what)
+        except ValueError as err:
             # Files saved before the baselines' audio encoder became log-mel (no "audio_encoder"
             # argument saved) hold SEMI's STFT audio encoder: rebuild with it.
             kwargs = dict(state["init_kwargs"])
             if "audio_encoder" in kwargs or "audio_encoder" not in inspect.signature(type(obj).__init__).parameters:
                 raise
             kwargs["audio_encoder"] = "stft"
-            obj = rebuild_reward({**state, "init_kwargs": kwargs}, cls, device, what=str(path))
-            obj.load_state_dict(state)
+            obj = rebuild_reward({**state, "init_kwargs": kwargs}, cls, device, what=what)
+            try:
+                obj.check_state_dict(state, what)
+            except ValueError:
+                raise err from None
+        obj.load_state_dict(state)
         return obj
 
     # ----------------------------------------------------------------- subclass hooks

@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from semi_reward.base import IntrinsicReward, rebuild_reward
+from semi_reward.base import IntrinsicReward, _check_reward_state, rebuild_reward
 from semi_reward.modalities import resolve_modalities
 
 __all__ = [
@@ -244,15 +244,30 @@ class CombinedReward(IntrinsicReward):
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
             "init_args": (specs,),
             "init_kwargs": {},
+            "modality_spaces": self.modality_spaces(),
             "terms": states,
         }
 
-    def load_state_dict(self, state: Mapping) -> None:
-        """Restore :meth:`state_dict` into an identically built combination."""
-        saved = [s["name"] for s in state["init_args"][0]]
+    def check_state_dict(self, state: Any, what: str = "the state") -> None:
+        """Raise, changing nothing, unless ``state`` is a combination with the same terms, each loadable."""
+        _check_reward_state(state, what)
+        mine_class = f"{type(self).__module__}:{type(self).__qualname__}"
         mine = [n for n, _, _ in self._parts]
+        if state["class"] != mine_class or "terms" not in state:
+            raise ValueError(
+                f"{what} holds a single {state['class']}, this reward is a combination of {mine}. Fix: "
+                "load it with semi_reward.IntrinsicReward.load(path), or load it into that term only "
+                f"(e.g. combined.terms()[0][2].load_file(path))."
+            )
+        saved = [s["name"] for s in state["init_args"][0]]
         if saved != mine:
-            raise ValueError(f"saved combination has terms {saved}, this one {mine}. Fix: build the same spec.")
+            raise ValueError(f"{what}: saved combination has terms {saved}, this one {mine}. Fix: build the same spec.")
+        for (name, _, reward), st in zip(self._parts, state["terms"], strict=True):
+            reward.check_state_dict(st, f"{what} (term {name!r})")
+
+    def load_state_dict(self, state: Mapping) -> None:
+        """Restore :meth:`state_dict` into an identically built combination (checked first)."""
+        self.check_state_dict(state)
         for (_, _, reward), st in zip(self._parts, state["terms"], strict=True):
             reward.load_state_dict(st)
 

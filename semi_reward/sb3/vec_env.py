@@ -37,6 +37,7 @@ from semi_reward.wrappers.common import (
     MixerAPI,
     RewardMixer,
     build_reward,
+    check_mixing,
     check_observation_space,
     with_rows_replaced,
 )
@@ -71,6 +72,7 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
     def __init__(self, venv: VecEnv, reward: IntrinsicReward | str, *, intrinsic_coef: float = 1.0,
                  extrinsic_coef: float = 0.0, normalize: bool = True, gamma: float = 0.99,
                  train: bool = True, clip: float | None = None):
+        check_mixing(intrinsic_coef, extrinsic_coef, clip)  # before anything is built
         super().__init__(venv)
         meta = None
         try:

@@ -20,13 +20,20 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
-import torch
 from gymnasium import spaces
 
 from semi_reward.base import IntrinsicReward
 from semi_reward.normalization import RewardNormalizer
+from semi_reward.persistence import read_file, write_file
 
-__all__ = ["RewardMixer", "MixerAPI", "build_reward", "check_observation_space", "with_rows_replaced"]
+__all__ = [
+    "RewardMixer",
+    "MixerAPI",
+    "build_reward",
+    "check_mixing",
+    "check_observation_space",
+    "with_rows_replaced",
+]
 
 
 def build_reward(reward: Any, observation_space: spaces.Space, action_space: spaces.Space,
@@ -65,6 +72,51 @@ def check_observation_space(reward: IntrinsicReward, observation_space: spaces.S
                 f"the reward was built for observation key {key!r} = {want}, the env has "
                 f"{have}. Fix: build the reward from this env's (single) observation space."
             )
+
+
+def _finite_number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__}). Fix: pass a float.")
+    return float(value)
+
+
+def check_mixing(intrinsic_coef: Any, extrinsic_coef: Any, clip: Any) -> tuple[float, float, float | None]:
+    """Validate the wrappers' mixing arguments; returns ``(intrinsic_coef, extrinsic_coef, clip)`` as floats.
+
+    Both coefficients must be finite and ``>= 0`` (like ``make_reward``'s term weights) and not both
+    0 (the agent would see a reward of 0 on every step); ``clip`` is ``None`` or finite and ``> 0``.
+
+    Example:
+        >>> check_mixing(1, 0.5, None)
+        (1.0, 0.5, None)
+        >>> check_mixing(float("nan"), 0.0, None)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ValueError: intrinsic_coef must be a finite number >= 0, got nan. Fix: ...
+    """
+    coefs = []
+    for name, value in (("intrinsic_coef", intrinsic_coef), ("extrinsic_coef", extrinsic_coef)):
+        v = _finite_number(name, value)
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(
+                f"{name} must be a finite number >= 0, got {value!r}. Fix: pass e.g. intrinsic_coef=1.0 "
+                "(and extrinsic_coef=0.0 for intrinsic reward only, 1.0 to add the env's reward); to "
+                "penalise novelty, negate the reward in your own code."
+            )
+        coefs.append(v)
+    if coefs[0] == 0 and coefs[1] == 0:
+        raise ValueError(
+            "intrinsic_coef and extrinsic_coef are both 0: every reward the agent sees would be 0. "
+            "Fix: set intrinsic_coef > 0 (or extrinsic_coef > 0 to train on the env's reward)."
+        )
+    if clip is not None:
+        c = _finite_number("clip", clip)
+        if not (np.isfinite(c) and c > 0):
+            raise ValueError(
+                f"clip must be a finite number > 0 or None, got {clip!r}: it clips each normalized term "
+                "to [-clip, clip]. Fix: pass e.g. clip=5.0, or clip=None for no clipping."
+            )
+        clip = c
+    return coefs[0], coefs[1], clip
 
 
 def _rows(obs: Mapping[str, Any], idx: np.ndarray) -> dict[str, np.ndarray]:
@@ -141,10 +193,9 @@ class RewardMixer:
     def __init__(self, reward: IntrinsicReward, num_envs: int, *, intrinsic_coef: float = 1.0,
                  extrinsic_coef: float = 0.0, normalize: bool = True, gamma: float = 0.99,
                  train: bool = True, clip: float | None = None):
+        self.intrinsic_coef, self.extrinsic_coef, clip = check_mixing(intrinsic_coef, extrinsic_coef, clip)
         self.reward = reward
         self.num_envs = int(num_envs)
-        self.intrinsic_coef = float(intrinsic_coef)
-        self.extrinsic_coef = float(extrinsic_coef)
         self.normalize = bool(normalize)
         self.train = bool(train)
         self.terms = reward.terms()
@@ -202,15 +253,37 @@ class RewardMixer:
         reward_state = self.reward.state_dict(include_buffer=True) if include_buffer else self.reward.state_dict()
         return {"reward": reward_state, "normalizers": {k: v.state_dict() for k, v in self.normalizers.items()}}
 
+    def check_state_dict(self, state: Any, what: str = "the state") -> None:
+        """Raise, changing nothing, unless ``state`` is a wrapper state this mixer can load."""
+        if isinstance(state, Mapping) and "class" in state and "init_args" in state:
+            raise ValueError(
+                f"{what} is a reward's state (IntrinsicReward.state_dict() / save()), not a wrapper's. "
+                "Fix: rebuild the reward with reward = semi_reward.IntrinsicReward.load(path) and wrap it "
+                "(IntrinsicRewardWrapper(env, reward)), or load it into this wrapper's reward with "
+                "wrapper.reward.load_file(path) (the normalizers then start afresh)."
+            )
+        if not (isinstance(state, Mapping) and "reward" in state and isinstance(state.get("normalizers"), Mapping)):
+            raise ValueError(
+                f"{what} is not a wrapper state (got {type(state).__name__}). Fix: pass what "
+                "wrapper.mixer.state_dict() returned, or load files with wrapper.load(path)."
+            )
+        self.reward.check_state_dict(state["reward"], what)
+
     def load_state_dict(self, state: Mapping) -> None:
-        """Restore :meth:`state_dict`; normalizers of terms this mixer lacks are ignored."""
+        """Restore :meth:`state_dict` (checked first); normalizers of terms this mixer lacks are ignored."""
+        self.check_state_dict(state)
         self.reward.load_state_dict(state["reward"])
         for k, v in state["normalizers"].items():
             if k in self.normalizers:
                 self.normalizers[k].load_state_dict(v)
 
     def save(self, path: str | os.PathLike, include_buffer: bool = False) -> None:
-        torch.save(self.state_dict(include_buffer), path)
+        """Write :meth:`state_dict` to ``path``, tagged ``"wrapper"`` with a checksum."""
+        write_file(path, "wrapper", self.state_dict(include_buffer))
 
     def load(self, path: str | os.PathLike) -> None:
-        self.load_state_dict(torch.load(path, map_location="cpu", weights_only=False))
+        """Load a file :meth:`save` wrote; a reward's file, a damaged one, or one saved for other
+        observations is refused with the call to use instead, and nothing changes."""
+        state = read_file(path, "wrapper", "wrapper.load")
+        self.check_state_dict(state, repr(os.fspath(path)))
+        self.load_state_dict(state)

@@ -8,9 +8,24 @@ import gymnasium as gym
 import numpy as np
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.wrappers.common import MixerAPI, RewardMixer, build_reward, check_observation_space
+from semi_reward.wrappers.common import (
+    MixerAPI,
+    RewardMixer,
+    build_reward,
+    check_mixing,
+    check_observation_space,
+)
 
 __all__ = ["IntrinsicRewardWrapper"]
+
+
+def _autoresets_below(env: gym.Env) -> bool:
+    """Whether a ``gymnasium.wrappers.Autoreset`` sits anywhere below (in ``env``'s wrapper chain)."""
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.wrappers.Autoreset):
+            return True
+        env = env.env
+    return False
 
 
 def _batch_of_one(obs: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -30,6 +45,11 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
     ``"reward_components"`` (a dict of the raw, unnormalized components, e.g. ``perceptual``,
     ``action``, ``total``; prefixed ``"<term>/"`` when the reward has several terms), and
     ``"reward_metrics"`` on steps where the reward trained.
+
+    Over ``gymnasium.wrappers.Autoreset`` (anywhere below this wrapper), the step after an episode
+    ended returns the reset observation with reward 0 and ignores the action: it is not a
+    transition, so it is neither scored nor stored (intrinsic reward 0), and the next step pairs
+    the reset observation with what follows, as :class:`VectorIntrinsicRewardWrapper` does.
 
     Args:
         env: an env with a ``Dict`` observation space.
@@ -63,25 +83,38 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
     def __init__(self, env: gym.Env, reward: IntrinsicReward | str, *, intrinsic_coef: float = 1.0,
                  extrinsic_coef: float = 0.0, normalize: bool = True, gamma: float = 0.99,
                  train: bool = True, clip: float | None = None):
+        check_mixing(intrinsic_coef, extrinsic_coef, clip)  # before anything is built
         super().__init__(env)
         self.reward = build_reward(reward, env.observation_space, env.action_space, env.metadata)
         check_observation_space(self.reward, env.observation_space)
         self.mixer = RewardMixer(self.reward, 1, intrinsic_coef=intrinsic_coef, extrinsic_coef=extrinsic_coef,
                                  normalize=normalize, gamma=gamma, train=train, clip=clip)
         self._last_obs: dict[str, np.ndarray] | None = None
+        self._autoreset = _autoresets_below(env)
+        self._episode_over = False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = _batch_of_one(obs)
+        self._episode_over = False
         return obs, info
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._last_obs is None and self._episode_over and self._autoreset:
+            return self._autoreset_step(action)
         if self._last_obs is None:
+            if self._episode_over:
+                raise RuntimeError(
+                    "IntrinsicRewardWrapper.step() was called after the episode ended, without reset(): "
+                    "the reward needs the new episode's first observation. Fix: call env.reset() after "
+                    "terminated or truncated (or put gymnasium.wrappers.Autoreset below this wrapper)."
+                )
             raise RuntimeError(
                 "IntrinsicRewardWrapper.step() was called before reset(): the reward needs O_t. "
                 "Fix: call env.reset() first (and again after an episode ends)."
             )
         obs, r_ext, terminated, truncated, info = self.env.step(action)
+        self._episode_over = bool(terminated or truncated)
         next_obs = _batch_of_one(obs)
         last = self._last_obs
         # move on first: if scoring raises (e.g. a NaN observation), a caller that goes on stepping
@@ -95,4 +128,16 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
         if self.mixer.last_metrics is not None:
             info["reward_metrics"] = self.mixer.last_metrics
         reward = float(self.mixer.mix(r_int, np.asarray([r_ext], dtype=np.float64))[0])
+        return obs, reward, terminated, truncated, info
+
+    def _autoreset_step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """The step an ``Autoreset`` below turns into a reset: not scored, its observation is the new O_t."""
+        obs, r_ext, terminated, truncated, info = self.env.step(action)
+        self._last_obs = None if (terminated or truncated) else _batch_of_one(obs)
+        self._episode_over = bool(terminated or truncated)
+        info = dict(info)
+        info["intrinsic_reward"] = 0.0
+        info["extrinsic_reward"] = float(r_ext)
+        info["reward_components"] = dict.fromkeys(self.mixer.component_keys(), 0.0)
+        reward = float(self.mixer.mix(np.zeros(1, np.float32), np.asarray([r_ext], dtype=np.float64))[0])
         return obs, reward, terminated, truncated, info

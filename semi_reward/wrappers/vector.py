@@ -12,6 +12,7 @@ from semi_reward.wrappers.common import (
     MixerAPI,
     RewardMixer,
     build_reward,
+    check_mixing,
     check_observation_space,
     with_rows_replaced,
 )
@@ -40,8 +41,12 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
 
     ``infos`` gains per-env arrays ``"intrinsic_reward"``, ``"extrinsic_reward"`` and
     ``"reward_components"`` (dict of arrays), with Gymnasium-style masks ``"_intrinsic_reward"``
-    etc. (True where the row was a real, scored transition). See
-    :class:`semi_reward.wrappers.IntrinsicRewardWrapper` for the arguments.
+    etc. (True where the row was a real, scored transition). On steps where the reward trained,
+    ``infos["reward_metrics"]`` is ``{metric: (num_envs,) array}`` (the round's value repeated in
+    every row, mask ``"_reward_metrics"`` all True; ``wrapper.metrics`` holds the same values as
+    floats), so every info value is a per-env array and Gymnasium's ``DictInfoToList`` and
+    ``RecordEpisodeStatistics`` work on top. See :class:`semi_reward.wrappers.IntrinsicRewardWrapper`
+    for the arguments.
 
     Example:
         >>> import gymnasium as gym
@@ -62,6 +67,7 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
     def __init__(self, env: VectorEnv, reward: IntrinsicReward | str, *, intrinsic_coef: float = 1.0,
                  extrinsic_coef: float = 0.0, normalize: bool = True, gamma: float = 0.99,
                  train: bool = True, clip: float | None = None):
+        check_mixing(intrinsic_coef, extrinsic_coef, clip)  # before anything is built
         super().__init__(env)
         self.reward = build_reward(reward, env.single_observation_space, env.single_action_space, env.metadata)
         check_observation_space(self.reward, env.single_observation_space)
@@ -118,7 +124,9 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
         infos["extrinsic_reward"], infos["_extrinsic_reward"] = np.asarray(r_ext, dtype=np.float32), valid.copy()
         infos["reward_components"] = comps
         infos["_reward_components"] = valid.copy()
-        if self.mixer.last_metrics is not None:
-            infos["reward_metrics"] = self.mixer.last_metrics
+        if self.mixer.last_metrics is not None:  # one training round for all envs: the same values in every row
+            infos["reward_metrics"] = {k: np.full(self.num_envs, v, dtype=np.float64)
+                                       for k, v in self.mixer.last_metrics.items()}
+            infos["_reward_metrics"] = np.ones(self.num_envs, dtype=bool)
         reward = self.mixer.mix(r_int, r_ext).astype(np.float64)
         return obs, reward, terminated, truncated, infos

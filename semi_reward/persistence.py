@@ -1,0 +1,170 @@
+"""Files written by ``save``: a kind tag, a checksum, and clear errors for the wrong or a damaged file.
+
+Two kinds of file exist:
+
+* ``"reward"``: :meth:`semi_reward.IntrinsicReward.save` (any reward, a
+  :class:`~semi_reward.CombinedReward` included); read back with
+  :meth:`IntrinsicReward.load(path) <semi_reward.IntrinsicReward.load>` (rebuilds the reward) or
+  ``reward.load_file(path)`` (into an existing, identically built reward);
+* ``"wrapper"``: ``save`` of the env wrappers (:class:`~semi_reward.wrappers.IntrinsicRewardWrapper`,
+  :class:`~semi_reward.wrappers.VectorIntrinsicRewardWrapper`,
+  :class:`~semi_reward.sb3.VecIntrinsicReward`): the reward plus the reward normalizers; read back
+  with ``wrapper.load(path)``.
+
+A file is ``torch.save({"semi_reward_file": kind, "file_format": 2, "sha256": digest, "state": ...})``.
+The digest covers every tensor and array of the state (network weights, optimizer moments,
+buffer rows, RNG states) and its numbers and strings, so a flipped byte in the weights is caught
+on load instead of being loaded silently. Files written before the tag existed (a bare state
+dict) still load, without the check.
+
+The files are unpickled (they hold the Gymnasium spaces): load only files you trust.
+
+Example:
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "x.pt")
+    >>> write_file(path, "reward", {"format": 1, "class": "m:C", "nets": {"w": torch.ones(2)}})
+    >>> read_file(path, "reward", "IntrinsicReward.load")["nets"]["w"].tolist()
+    [1.0, 1.0]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import zipfile
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = ["FILE_FORMAT", "KINDS", "state_digest", "write_file", "read_file", "file_kind_of", "DamagedFileError"]
+
+FILE_FORMAT = 2
+#: what each file kind holds and how to read it back.
+KINDS: dict[str, tuple[str, str]] = {
+    "reward": ("an intrinsic reward written by IntrinsicReward.save()",
+               "reward = semi_reward.IntrinsicReward.load(path) (then wrap it: "
+               "IntrinsicRewardWrapper(env, reward)), or reward.load_file(path) into an identically built reward"),
+    "wrapper": ("an env wrapper's reward and normalizers written by wrapper.save()",
+                "wrapper.load(path) on an IntrinsicRewardWrapper / VectorIntrinsicRewardWrapper / "
+                "VecIntrinsicReward built with the same reward spec"),
+}
+
+
+class DamagedFileError(ValueError):
+    """A file that cannot be read, fails its checksum, or is not a semi_reward file."""
+
+
+def _feed(h: Any, obj: Any) -> None:
+    if isinstance(obj, torch.Tensor):
+        t = obj.detach().cpu().contiguous().reshape(-1)
+        h.update(f"T{t.dtype}{tuple(obj.shape)}".encode())
+        h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    elif isinstance(obj, np.ndarray):
+        if obj.dtype == object:
+            h.update(b"O")
+            for item in obj.reshape(-1):
+                _feed(h, item)
+        else:
+            h.update(f"A{obj.dtype.str}{obj.shape}".encode())
+            h.update(np.ascontiguousarray(obj).tobytes())
+    elif isinstance(obj, Mapping):
+        h.update(b"{")
+        for k in sorted(obj, key=repr):
+            h.update(repr(k).encode())
+            _feed(h, obj[k])
+        h.update(b"}")
+    elif isinstance(obj, (list, tuple)):
+        h.update(b"[")
+        for item in obj:
+            _feed(h, item)
+        h.update(b"]")
+    elif obj is None or isinstance(obj, (bool, int, float, str, bytes, np.generic)):
+        h.update(f"{type(obj).__name__}:{obj!r}".encode())
+    else:  # Gymnasium spaces and other objects: their type only (their repr need not be stable)
+        h.update(f"<{type(obj).__module__}.{type(obj).__qualname__}>".encode())
+
+
+def state_digest(state: Any) -> str:
+    """SHA-256 (hex) over the tensors, arrays, numbers and strings of a (nested) state dict."""
+    h = hashlib.sha256()
+    _feed(h, state)
+    return h.hexdigest()
+
+
+def write_file(path: str | os.PathLike, kind: str, state: Mapping) -> None:
+    """``torch.save`` ``state`` to ``path`` with its kind tag and checksum."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown file kind {kind!r}; one of {sorted(KINDS)}")
+    torch.save({"semi_reward_file": kind, "file_format": FILE_FORMAT, "sha256": state_digest(state),
+                "state": state}, path)
+
+
+def file_kind_of(obj: Any) -> str | None:
+    """The kind of an unpickled file: ``"reward"``, ``"wrapper"`` (tagged or bare), else ``None``."""
+    if isinstance(obj, Mapping):
+        tag = obj.get("semi_reward_file")
+        if tag is not None:
+            return str(tag)
+        if "class" in obj and "init_args" in obj:
+            return "reward"
+        if "reward" in obj and "normalizers" in obj:
+            return "wrapper"
+    return None
+
+
+def read_file(path: str | os.PathLike, kind: str, caller: str) -> dict:
+    """The state saved in ``path``, after checking it is an intact file of ``kind``.
+
+    Args:
+        path: the file.
+        kind: ``"reward"`` or ``"wrapper"``: what ``caller`` reads.
+        caller: the function reading it, named in the errors.
+
+    Raises:
+        FileNotFoundError: no such file.
+        DamagedFileError: the file is empty, truncated, corrupted (checksum mismatch), or not a
+            semi_reward file.
+        ValueError: the file is intact but of the other kind (the message says what to call).
+    """
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{caller}: no such file {os.fspath(path)!r}")
+    fix = "Fix: save it again (reward.save(path) or wrapper.save(path)) or load an intact copy."
+    if os.path.getsize(path) == 0:
+        raise DamagedFileError(f"{caller}: {os.fspath(path)!r} is empty (0 bytes), not a saved reward. {fix}")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError,
+            KeyError, AttributeError, ImportError, TypeError, IndexError, UnicodeDecodeError) as err:
+        raise DamagedFileError(
+            f"{caller}: cannot read {os.fspath(path)!r}: it is truncated, corrupted or not a torch file "
+            f"({type(err).__name__}: {str(err)[:200]}). {fix}"
+        ) from err
+    got = file_kind_of(obj)
+    if got is None or got not in KINDS:
+        what = type(obj).__name__ if not isinstance(obj, Mapping) else f"a dict with keys {sorted(map(str, obj))[:8]}"
+        raise DamagedFileError(
+            f"{caller}: {os.fspath(path)!r} is not a file written by semi_reward (it holds {what}). "
+            "Fix: pass a file written by IntrinsicReward.save() or a reward wrapper's save()."
+        )
+    if got != kind:
+        raise ValueError(
+            f"{caller}: {os.fspath(path)!r} holds {KINDS[got][0]}, not {KINDS[kind][0]}. "
+            f"Fix: read it with {KINDS[got][1]}."
+        )
+    if "semi_reward_file" not in obj:  # written before files were tagged: no checksum to verify
+        return dict(obj)
+    if int(obj.get("file_format", -1)) > FILE_FORMAT:
+        raise ValueError(
+            f"{caller}: {os.fspath(path)!r} has file format {obj.get('file_format')}, newer than this "
+            f"semi_reward reads ({FILE_FORMAT}). Fix: upgrade semi-gym."
+        )
+    state = obj.get("state")
+    if not isinstance(state, Mapping) or state_digest(state) != obj.get("sha256"):
+        raise DamagedFileError(
+            f"{caller}: {os.fspath(path)!r} fails its checksum: its contents (weights, optimizer or "
+            f"counters) changed after it was written. Nothing was loaded. {fix}"
+        )
+    return dict(state)
