@@ -1,0 +1,48 @@
+"""The reward wrappers under RL libraries beyond SB3: TorchRL and skrl train PPO on an AV game.
+
+Both step the env under ``torch.no_grad()``, so these also check that the reward trains whatever
+grad mode its caller is in. Each test is skipped when its library is not installed
+(``pip install -e .[torchrl]`` / ``.[skrl]``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.torchrl
+@pytest.mark.parametrize("reward", ["semi", "rnd"])
+def test_torchrl_ppo_trains_through_the_reward_wrapper(reward):
+    pytest.importorskip("torchrl")
+    stats = _load("torchrl_ppo_semi").main([
+        "--env-id", "SEMI/Paddle-AV-v0", "--reward", reward, "--total-frames", "256",
+        "--frames-per-batch", "128", "--epochs", "1", "--minibatch", "64", "--reward-batch", "32",
+    ])
+    assert stats["frames"] == 256 and stats["ppo_updates"] == 4
+    assert stats["reward_updates"] >= 256 // 32 - 1
+    assert stats["policy_changed"]
+
+
+@pytest.mark.skrl
+@pytest.mark.parametrize("reward", ["semi", "icm"])
+def test_skrl_ppo_trains_through_the_reward_wrapper(reward):
+    pytest.importorskip("skrl")
+    stats = _load("skrl_ppo_semi").main([
+        "--env-id", "SEMI/Paddle-AV-v0", "--reward", reward, "--timesteps", "256", "--rollouts", "64",
+        "--epochs", "1", "--mini-batches", "2", "--reward-batch", "32",
+    ])
+    assert stats["timesteps"] == 256
+    assert stats["reward_updates"] >= 256 // 32 - 1
+    assert stats["policy_changed"]
