@@ -104,7 +104,7 @@ def test_render_is_upscaled_frame(env_id):
 
 
 def test_size_and_audio_history_options():
-    env = gym.make("SEMI/Paddle-AV-v0", size=(96, 128), audio_history=5)
+    env = gym.make("SEMI/Paddle-AV-v0", image_size=(96, 128), audio_history=5)
     obs, _ = env.reset(seed=0)
     assert obs["image"].shape == (96, 128, 3)
     assert obs["audio"].shape == (5, 1024)
@@ -123,9 +123,9 @@ def test_size_and_audio_history_options():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"size": 32}, "cannot be drawn"),
-        ({"size": (64, 5000)}, "cannot be drawn"),
-        ({"size": "big"}, "must be an int"),
+        ({"image_size": 32}, "cannot be drawn"),
+        ({"image_size": (64, 5000)}, "cannot be drawn"),
+        ({"image_size": "big"}, "must be an int"),
         ({"audio_history": 0}, "audio_history"),
         ({"audio_history": -2}, "audio_history"),
         ({"audio_history": 2.5}, "audio_history"),

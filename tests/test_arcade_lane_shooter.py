@@ -92,7 +92,7 @@ def test_hum_is_redrawn_per_reset_and_frozen_by_fixed_level():
 
 
 def test_options_render_and_audio_history():
-    env = gym.make(ENV_ID, render_mode="rgb_array", size=96, audio_history=5)
+    env = gym.make(ENV_ID, render_mode="rgb_array", image_size=96, audio_history=5)
     obs, _ = env.reset(seed=0)
     assert obs["image"].shape == (96, 96, 3) and obs["audio"].shape == (5, 1024)
     obs, *_ = env.step(2)

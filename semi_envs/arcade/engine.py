@@ -101,7 +101,7 @@ Timing, audio and image
 * ``audio_history=None`` (default): ``audio`` has shape ``(window,)``; ``audio_history=K`` (int
   >= 1): shape ``(K, window)``, the last K windows, oldest first, zeros before the episode start
   (``K = 1`` gives ``(1, window)``: the shape rule depends only on whether the option is set).
-* The image is the RGB canvas, resized (nearest neighbour) to ``size``
+* The image is the RGB canvas, resized (nearest neighbour) to ``image_size``
   (default 64 x 64; any ``(H, W)`` from the native canvas size up to 1024 x 1024).
 * Procedural generation: each reset draws palette and level from ``np_random`` (and the sound bank
   as ``sound_design`` says); with ``fixed_level=True`` palette, sounds and level come from a
@@ -121,6 +121,7 @@ Example:
 from __future__ import annotations
 
 import copy
+import warnings
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -159,7 +160,7 @@ _ACTION_ARRAYS = [np.array([k]) for k in range(64)]
 for _a in _ACTION_ARRAYS:
     _a.flags.writeable = False
 _ENGINE_OPTIONS = (
-    "size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
+    "image_size", "size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
     "sound_design", "incongruity", "sound_dropout",
 )
 SOUND_DESIGNS = ("fixed", "per_level")
@@ -203,6 +204,28 @@ def _check_rate(name: str, value: Any) -> float:
     return v
 
 
+def resolve_image_size(image_size: Any, size: Any, owner: str) -> Any:
+    """The image size from ``image_size`` and the deprecated alias ``size`` (which warns).
+
+    ``size`` was the arcade games' name of the option the Fetch and ALE envs call ``image_size``;
+    it is still accepted for a release, with a ``FutureWarning``.
+    """
+    if size is None:
+        return 64 if image_size is None else image_size
+    if image_size is not None:
+        raise TypeError(
+            f"{owner} got both image_size={image_size!r} and its deprecated alias size={size!r}. "
+            f"Fix: pass image_size only."
+        )
+    warnings.warn(
+        f"{owner}: the option 'size' is deprecated and will be removed in a future release; it is now "
+        f"called 'image_size', as in the Fetch and ALE envs. Fix: pass image_size={size!r}.",
+        FutureWarning,
+        stacklevel=4,
+    )
+    return size
+
+
 def _parse_size(size: Any, native: tuple[int, int]) -> tuple[int, int]:
     if isinstance(size, (int, np.integer)) and not isinstance(size, bool):
         hw = (int(size), int(size))
@@ -213,10 +236,12 @@ def _parse_size(size: Any, native: tuple[int, int]) -> tuple[int, int]:
     ):
         hw = (int(size[0]), int(size[1]))
     else:
-        raise TypeError(f"size={size!r} must be an int or a (height, width) pair of ints, e.g. size=84")
+        raise TypeError(
+            f"image_size={size!r} must be an int or a (height, width) pair of ints. Fix: e.g. image_size=84"
+        )
     if hw[0] < native[0] or hw[1] < native[1] or max(hw) > _MAX_SIZE:
         raise ValueError(
-            f"size={size!r} cannot be drawn: this game's sprites live on a {native[0]}x{native[1]} "
+            f"image_size={size!r} cannot be drawn: this game's sprites live on a {native[0]}x{native[1]} "
             f"canvas, so height and width must be in [{native[0]}, {_MAX_SIZE}] and "
             f"[{native[1]}, {_MAX_SIZE}]; for smaller images add gymnasium.wrappers.ResizeObservation"
         )
@@ -232,7 +257,8 @@ class ArcadeGame:
 
     Args:
         num_envs: number of games ``B`` held in the arrays.
-        size: output image size, an int or ``(H, W)``, at least :attr:`canvas_shape`.
+        image_size: output image size, an int or ``(H, W)``, at least :attr:`canvas_shape` (default 64).
+        size: deprecated alias of ``image_size`` (warns).
         audio_history: ``None`` for the current window ``(L,)``, or ``K >= 1`` for ``(K, L)``.
         sample_rate: audio samples per second (4,000 to 48,000).
         max_steps: truncate an episode after this many steps (``None``: never; the single env
@@ -256,7 +282,8 @@ class ArcadeGame:
         self,
         num_envs: int,
         *,
-        size: int | tuple[int, int] = 64,
+        image_size: int | tuple[int, int] | None = None,
+        size: int | tuple[int, int] | None = None,
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         max_steps: int | None = None,
@@ -293,7 +320,7 @@ class ArcadeGame:
         self.num_envs = B = int(num_envs)
         self.opts: dict[str, Any] = {**self.option_defaults, **options}
         self.validate_options(self.opts)
-        self.size = _parse_size(size, self.canvas_shape)
+        self.size = _parse_size(resolve_image_size(image_size, size, name), self.canvas_shape)
         self.audio_history = None if audio_history is None else int(audio_history)
         self.sample_rate = int(sample_rate)
         self.window = int(round(self.sample_rate * STEP_SECONDS))
@@ -777,7 +804,8 @@ class ArcadeEnv(gym.Env):
 
     Args:
         render_mode: ``None`` or ``"rgb_array"`` (the frame upscaled 4x from the native canvas).
-        size: image size, int or ``(H, W)`` (default 64).
+        image_size: image size, int or ``(H, W)`` (default 64).
+        size: deprecated alias of ``image_size`` (warns; removed in a future release).
         audio_history: ``None`` (audio ``(L,)``) or ``K >= 1`` (audio ``(K, L)``).
         sample_rate: audio samples per second (default 16,000; the window is 64 ms).
         fixed_level: draw the same level, palette and sounds at every reset.
@@ -793,7 +821,7 @@ class ArcadeEnv(gym.Env):
     Example:
         >>> import gymnasium as gym
         >>> import semi_envs
-        >>> env = gym.make("SEMI/Paddle-AV-v0", size=84, audio_history=5)
+        >>> env = gym.make("SEMI/Paddle-AV-v0", image_size=84, audio_history=5)
         >>> obs, info = env.reset(seed=0)
         >>> obs["image"].shape, obs["audio"].shape, sorted(info)
         ((84, 84, 3), (5, 1024), ['events', 'incongruent', 'lives', 'score'])
@@ -811,7 +839,8 @@ class ArcadeEnv(gym.Env):
         self,
         render_mode: str | None = None,
         *,
-        size: int | tuple[int, int] = 64,
+        image_size: int | tuple[int, int] | None = None,
+        size: int | tuple[int, int] | None = None,
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
@@ -826,7 +855,7 @@ class ArcadeEnv(gym.Env):
         _check_level_args(fixed_level, level_seed, sound_design)
         self.game = self.game_class(
             1,
-            size=size,
+            image_size=resolve_image_size(image_size, size, type(self).__name__),
             audio_history=audio_history,
             sample_rate=sample_rate,
             incongruity=incongruity,
@@ -927,7 +956,7 @@ class ArcadeVectorEnv(VectorEnv):
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns a tuple of frames).
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its string value.
         max_episode_steps: truncate episodes after this many steps (taken from the registration).
-        **kwargs: as for the single env (size, audio_history, sample_rate, fixed_level, level_seed,
+        **kwargs: as for the single env (image_size, audio_history, sample_rate, fixed_level, level_seed,
             sound_design, incongruity, sound_dropout, game options).
 
     Example:
@@ -957,7 +986,8 @@ class ArcadeVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
         *,
-        size: int | tuple[int, int] = 64,
+        image_size: int | tuple[int, int] | None = None,
+        size: int | tuple[int, int] | None = None,
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
@@ -978,7 +1008,7 @@ class ArcadeVectorEnv(VectorEnv):
         _check_level_args(fixed_level, level_seed, sound_design)
         self.game = self.game_class(
             num_envs,
-            size=size,
+            image_size=resolve_image_size(image_size, size, type(self).__name__),
             audio_history=audio_history,
             sample_rate=sample_rate,
             max_steps=max_episode_steps,

@@ -570,7 +570,7 @@ _DOC_TABLES = """
 
     | Key | Shape | Dtype | Description |
     |-----|-------|-------|-------------|
-    | `image` | `(size, size, 3)` (default `(64, 64, 3)`) | uint8 | formation, shields, cannon; lives as marks on the bottom rows |
+    | `image` | `(image_size, image_size, 3)` (default `(64, 64, 3)`) | uint8 | formation, shields, cannon; lives as marks on the bottom rows |
     | `audio` | `(1024,)`, or `(K, 1024)` with `audio_history=K` | float32 in [-1, 1] | 64 ms at 16 kHz: this step's event sounds; silence if none (the bonus ship's loop plays while it flies) |
 
     ## Action Space

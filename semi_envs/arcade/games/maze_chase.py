@@ -538,7 +538,7 @@ _DOC_TABLES = """
 
     | Key | Shape | Dtype | Description |
     |-----|-------|-------|-------------|
-    | `image` | `(size, size, 3)` (default `(64, 64, 3)`) | uint8 | 15 x 15 cell maze (4 px cells), lives as dots on row 0 |
+    | `image` | `(image_size, image_size, 3)` (default `(64, 64, 3)`) | uint8 | 15 x 15 cell maze (4 px cells), lives as dots on row 0 |
     | `audio` | `(1024,)`, or `(K, 1024)` with `audio_history=K` | float32 in [-1, 1] | 64 ms at 16 kHz: the sounds of this step's events, silence if none |
 
     ## Action Space

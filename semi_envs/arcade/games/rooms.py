@@ -483,7 +483,7 @@ _DOC_TABLES = """
 
     | Key | Shape | Dtype | Description |
     |-----|-------|-------|-------------|
-    | `image` | `(size, size, 3)` (default `(64, 64, 3)`) | uint8 | the current room (16 x 16 tiles of 4 x 4 px), nearest-neighbour resized; held keys in the top wall |
+    | `image` | `(image_size, image_size, 3)` (default `(64, 64, 3)`) | uint8 | the current room (16 x 16 tiles of 4 x 4 px), nearest-neighbour resized; held keys in the top wall |
     | `audio` | `(1024,)`, or `(K, 1024)` with `audio_history=K` | float32 in [-1, 1] | 64 ms at 16 kHz: the entered room's tune, key, door, locked and treasure sounds of this step; silence otherwise |
 
     ## Action Space

@@ -554,7 +554,7 @@ _DOC_TABLES = """
 
     | Key | Shape | Dtype | Description |
     |-----|-------|-------|-------------|
-    | `image` | `(size, size, 3)` (default `(64, 64, 3)`) | uint8 | the 64 x 64 canvas, nearest-neighbour resized |
+    | `image` | `(image_size, image_size, 3)` (default `(64, 64, 3)`) | uint8 | the 64 x 64 canvas, nearest-neighbour resized |
     | `audio` | `(1024,)`, or `(K, 1024)` with `audio_history=K` | float32 in [-1, 1] | 64 ms at 16 kHz: the sounds of this step's events, mixed; silence when nothing happened |
 
     ## Action Space
