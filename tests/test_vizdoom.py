@@ -387,3 +387,30 @@ def test_close_ends_the_engine_and_leaves_no_files(vizdoom, tmp_path, monkeypatc
     assert _engine_pids(workdir) == []
     assert not os.path.exists(workdir)
     assert os.listdir(tmp_path) == []  # no _vizdoom.ini or _vizdoom/ in the working directory
+
+
+# ---------------------------------------------------------------------- semi-explore, recording
+def test_semi_explore_runs_on_my_way_home(vizdoom, tmp_path):
+    """``semi-explore`` (PPO + SEMI(PA)) end to end on a ViZDoom id, on a tiny budget."""
+    pytest.importorskip("stable_baselines3")
+    import csv
+    import json
+    import math
+
+    from semi_gym.explore import main
+
+    out = tmp_path / "run"
+    argv = [
+        "--env", "SEMI/MyWayHome-VizDoom-AV-v0", "--out", str(out), "--steps", "256",
+        "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+        "--feature-dim", "16", "--no-progress", "--quiet",
+        "--reward-kwargs", json.dumps({"batch_size": 32, "learning_starts": 32, "train_freq": 32}),
+    ]  # fmt: skip
+    assert main(argv) == 0
+    for name in ("progress.csv", "curve.png", "agent.zip", "reward.pt", "config.json"):
+        assert (out / name).stat().st_size > 0, name
+    with open(out / "progress.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(float(r["timesteps"])) for r in rows] == [128, 256]
+    for col in ("reward/intrinsic_reward", "reward/action", "reward/perceptual", "train/value_loss"):
+        assert math.isfinite(float(rows[-1][col])), col
