@@ -37,3 +37,94 @@ def test_one_image_size_option_across_env_families():
 
     for cls in (PaddleEnv, AtariAVEnv, FetchRGBDEnv):
         assert "image_size" in inspect.signature(cls.__init__).parameters, cls
+
+
+# ----------------------------------------------------------------------------- Fetch
+FETCH = "SEMI/FetchPush-RGBD-v0"
+
+
+@pytest.mark.parametrize("include_state", [False, True])
+def test_sb3_and_gymnasium_check_env_on_the_made_fetch_env(include_state):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+
+    env = gym.make(FETCH, image_size=32, include_state=include_state)
+    for e in (env, env.unwrapped):
+        sb3_checker.check_env(e, warn=False)
+    assert hasattr(env, "compute_reward") == include_state
+    assert hasattr(env.unwrapped, "compute_reward") == include_state
+    env.close()
+    env = gym.make(FETCH, image_size=32, include_state=include_state, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the checker's advice to pass env.unwrapped; infinite state bounds
+        gym_check_env(env)
+    env.close()
+
+
+def test_fetch_goal_methods_without_state_name_the_fix():
+    env = gym.make(FETCH, image_size=32)
+    with pytest.raises(AttributeError, match="include_state=True"):
+        env.unwrapped.compute_reward(np.zeros(3), np.zeros(3), {})
+    env.close()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"camera": 3}, "camera must be a camera name"),
+    ({"render_camera": 0}, "render_camera must be a camera name"),
+    ({"include_state": "yes"}, "include_state must be True or False"),
+    ({"gripper_rotation": 1}, "gripper_rotation must be True or False"),
+])
+def test_fetch_option_types(kwargs, match):
+    with pytest.raises(TypeError, match=match + ".*Fix:"):
+        gym.make(FETCH, **kwargs)
+
+
+def test_mujoco_imported_first_without_mujoco_gl():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    code = ("import mujoco, gymnasium_robotics, gymnasium as gym, semi_envs\n"
+            "env = gym.make('SEMI/FetchPush-RGBD-v0', image_size=32)\n"
+            "obs, _ = env.reset(seed=0)\n"
+            "assert obs['rgb'].std() > 0, 'blank image'\n"
+            "print('rendered')\n")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "rendered" in out.stdout
+
+
+# ----------------------------------------------------------------------------- ALE
+@pytest.mark.parametrize("kwargs", [
+    {"image_size": None, "max_pool": False},
+    {"image_size": None, "max_pool": False, "grayscale": True},
+    {"image_size": None},
+    {},
+])
+def test_ale_observations_do_not_share_memory_across_steps(kwargs):
+    pytest.importorskip("ale_py")
+    env = gym.make("SEMI/Breakout-ALE-AV-v0", **kwargs)
+    obs, _ = env.reset(seed=0)
+    history = [obs]
+    for _ in range(6):
+        obs, *_ = env.step(env.action_space.sample())
+        history.append(obs)
+    for a, b in zip(history[:-1], history[1:], strict=True):
+        for k in a:
+            assert not np.shares_memory(a[k], b[k]), k
+    env.close()
+
+
+# ----------------------------------------------------------------------------- play
+def test_play_without_a_display_exits_2_with_the_fix():
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("pygame")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    out = subprocess.run([sys.executable, "-m", "semi_envs.play", "SEMI/Paddle-AV-v0"], env=env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "no display" in out.stderr and "Fix:" in out.stderr and "SDL_VIDEODRIVER=dummy" in out.stderr

@@ -36,6 +36,7 @@ FETCH_IDS: dict[str, str] = {
 def register_envs() -> None:
     """Register the Fetch RGB-D ids with Gymnasium (idempotent)."""
     import gymnasium as gym
+    from gymnasium.envs.registration import WrapperSpec
 
     for env_id, task in FETCH_IDS.items():
         if env_id in gym.registry:
@@ -45,4 +46,8 @@ def register_envs() -> None:
             entry_point="semi_envs.fetch.rgbd:FetchRGBDEnv",
             kwargs={"task": task},
             max_episode_steps=50,
+            # compute_reward & co. on the made env itself (include_state=True), for HER and checkers
+            additional_wrappers=(
+                WrapperSpec("GoalMethods", "semi_envs.fetch.rgbd:GoalMethods", {}),
+            ),
         )

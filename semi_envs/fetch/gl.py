@@ -11,6 +11,12 @@ package that imports :mod:`mujoco` calls :func:`select_gl_backend` *before* that
   choice is written back to ``os.environ`` so vector-env workers inherit it without probing);
 * if neither works, :class:`GLBackendError` says which Debian packages to install.
 
+When :mod:`mujoco` (or ``gymnasium_robotics``) was imported first with ``MUJOCO_GL`` unset, its
+``mujoco.GLContext`` is GLFW's, which needs a display. As long as no OpenGL library has been
+loaded yet (PyOpenGL not imported), a headless backend is still chosen and the renderer creates
+its context with that backend's own class (:func:`gl_context_class`), so the import order does
+not matter.
+
 Example:
     >>> from semi_envs.fetch.gl import select_gl_backend
     >>> select_gl_backend() in ("egl", "osmesa", "glfw", "glx")
@@ -29,6 +35,7 @@ __all__ = [
     "GL_PACKAGES",
     "GLBackendError",
     "context_error_hint",
+    "gl_context_class",
     "probe_gl_backend",
     "select_gl_backend",
 ]
@@ -119,10 +126,12 @@ def select_gl_backend(probe: Callable[[str], str | None] = probe_gl_backend) -> 
                 "(egl or osmesa for headless machines), or unset it to let semi_envs choose."
             )
         return requested
-    if "mujoco" in sys.modules:
-        # Too late to choose: mujoco already bound its GLContext. Rendering may still work with a
-        # display (glfw); the renderer reports a clear error if it does not.
+    if "mujoco" in sys.modules and "OpenGL" in sys.modules:
+        # Too late to choose: an OpenGL platform is bound already. Rendering may still work with
+        # a display (glfw); the renderer reports a clear error if it does not.
         return "glfw"
+    # mujoco may be imported already (its GLContext is then GLFW's): the chosen backend's own
+    # context class still works, see gl_context_class()
     errors: dict[str, str] = {}
     for name in GL_BACKENDS:
         err = probe(name)
@@ -133,6 +142,22 @@ def select_gl_backend(probe: Callable[[str], str | None] = probe_gl_backend) -> 
         errors[name] = err
     detail = "; ".join(f"{k}: {v.splitlines()[-1] if v else '?'}" for k, v in errors.items())
     raise GLBackendError(f"No headless OpenGL backend works ({detail}). {_install_hint()}")
+
+
+def gl_context_class() -> type:
+    """The ``GLContext`` class of the backend in ``MUJOCO_GL`` (``mujoco.GLContext`` for others).
+
+    Unlike ``mujoco.GLContext``, which :mod:`mujoco` fixed when it was imported, this follows
+    ``MUJOCO_GL`` as :func:`select_gl_backend` set it.
+    """
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        from mujoco import GLContext
+    return GLContext
 
 
 def context_error_hint() -> str:

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from semi_envs.fetch.gl import context_error_hint, select_gl_backend
+from semi_envs.fetch.gl import context_error_hint, gl_context_class, select_gl_backend
 
 select_gl_backend()  # must run before mujoco is imported: mujoco binds its GL backend on import
 
@@ -328,7 +328,7 @@ class RGBDRenderer:
                 "(or 'forkserver'); SB3: SubprocVecEnv(fns, start_method='spawn')."
             )
         try:
-            gl = mujoco.GLContext(self.width, self.height)
+            gl = gl_context_class()(self.width, self.height)
             gl.make_current()
         except Exception as exc:  # noqa: BLE001 - re-raised with the fix
             raise RuntimeError(

@@ -49,7 +49,7 @@ from semi_envs.fetch.tasks import (  # noqa: E402
     FetchSlideSim,
 )
 
-__all__ = ["DEPTH_UNITS", "TASKS", "FetchRGBDEnv", "InteractionRate"]
+__all__ = ["DEPTH_UNITS", "TASKS", "FetchRGBDEnv", "GoalMethods", "InteractionRate"]
 
 #: Task name -> gymnasium-robotics simulation (with contact sensors).
 TASKS: dict[str, type] = {
@@ -131,7 +131,9 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
     | `"dense"` | minus the distance between achieved and desired goal, in metres |
 
     ``compute_reward(achieved_goal, desired_goal, info)`` is vectorised as in gymnasium-robotics, so
-    HER relabelling works with ``include_state=True``.
+    HER relabelling works with ``include_state=True``; without the state keys the env has no
+    ``compute_reward`` (nor ``compute_terminated`` / ``compute_truncated``), so that checkers such as
+    SB3's ``check_env`` do not take it for a goal env.
 
     ## Info
 
@@ -242,6 +244,16 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         )
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}: use one of {list(TASKS)}.")
+        for name, value in (("include_state", include_state), ("gripper_rotation", gripper_rotation),
+                            ("fast_render", fast_render)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {value!r}. Fix: pass {name}=True or {name}=False.")
+        for name, value in (("camera", camera), ("render_camera", render_camera)):
+            if value is not None and not isinstance(value, str):
+                raise TypeError(
+                    f"{name} must be a camera name (str), got {value!r}. Fix: e.g. {name}='external_camera_0' "
+                    "(cameras of the scene: external_camera_0, head_camera_rgb, gripper_camera_rgb, lidar)."
+                )
         if reward_type not in ("sparse", "dense"):
             raise ValueError(
                 f"unknown reward_type {reward_type!r}: use 'sparse' (default) or 'dense'."
@@ -451,19 +463,36 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         reward = float(self.sim.compute_reward(achieved, goal, info))
         return self._observe(state), reward, False, False, info
 
-    def compute_reward(
+    # The goal-env methods exist only with include_state=True, the observations with the goal
+    # keys: checkers (SB3's check_env) and HER take an env with compute_reward for a goal env.
+    def _goal_method(self, name: str) -> Any:
+        if not self.__dict__.get("include_state", False):
+            raise AttributeError(
+                f"FetchRGBDEnv.{name} exists only with include_state=True (the observations then hold "
+                "achieved_goal and desired_goal). Fix: gym.make(id, include_state=True) for HER."
+            )
+        return getattr(self, f"_{name}")
+
+    compute_reward = property(lambda self: self._goal_method("compute_reward"),
+                              doc="Vectorised task reward (for HER), with ``include_state=True`` only.")
+    compute_terminated = property(lambda self: self._goal_method("compute_terminated"),
+                                  doc="Always False (no early termination), with ``include_state=True`` only.")
+    compute_truncated = property(lambda self: self._goal_method("compute_truncated"),
+                                 doc="Always False (the ``TimeLimit`` truncates), with ``include_state=True`` only.")
+
+    def _compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
     ) -> np.ndarray:
         """Vectorised task reward (for HER): see ``## Rewards``."""
         return self.sim.compute_reward(achieved_goal, desired_goal, info)
 
-    def compute_terminated(
+    def _compute_terminated(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
     ) -> bool:
         """Fetch tasks never terminate early."""
         return False
 
-    def compute_truncated(
+    def _compute_truncated(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
     ) -> bool:
         """Truncation comes from the 50-step ``TimeLimit`` of the registered ids."""
@@ -545,3 +574,22 @@ class InteractionRate:
     def rate(self) -> float:
         """Fraction of finished episodes with a touch (``nan`` before the first episode)."""
         return self.touched / self.episodes if self.episodes else float("nan")
+
+
+class GoalMethods(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Exposes the goal-env methods of the Fetch env below on the wrapped env itself.
+
+    ``gym.make`` puts ``TimeLimit`` and the other spec wrappers around the env, and Gymnasium 1.x
+    wrappers do not forward attributes, so ``gym.make(id, include_state=True).compute_reward``
+    would not exist; checkers (SB3's ``check_env``) call it on the env they are given. The
+    registered Fetch ids add this wrapper last. Without ``include_state`` the methods are absent
+    here too (reading them raises ``AttributeError`` naming the fix).
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    compute_reward = property(lambda self: self.env.unwrapped.compute_reward)
+    compute_terminated = property(lambda self: self.env.unwrapped.compute_terminated)
+    compute_truncated = property(lambda self: self.env.unwrapped.compute_truncated)
