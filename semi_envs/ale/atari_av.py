@@ -299,6 +299,8 @@ class AtariAVEnv(gym.Env, EzPickle):
         frame = np.maximum(self._frames[0], self._frames[1]) if pooled else self._frames[1]
         if self.grayscale:
             frame = frame[..., None]
+        if not pooled and self._out_hw == self._native_hw:
+            frame = frame.copy()  # a view of the grab buffer, which the next step overwrites
         if self._out_hw != self._native_hw:
             (ri, rw), (ci, cw) = self._resize  # separable area average: a few taps per axis
             rows = frame[ri[:, 0]] * rw[:, 0, None, None]
