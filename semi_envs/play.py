@@ -24,6 +24,8 @@ Example:
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -175,6 +177,40 @@ def _import_pygame() -> Any:
     return pygame
 
 
+class NoDisplayError(RuntimeError):
+    """There is no display to open the play window on."""
+
+
+_NO_DISPLAY_FIX = (
+    "Fix: run it in a desktop session (or over ssh -X), or record the env instead: "
+    "python -m semi_envs.recording ENV_ID OUT_DIR --steps 300 (video and sound files); for "
+    "scripted runs without a window set SDL_VIDEODRIVER=dummy."
+)
+
+
+def check_display(pygame: Any | None = None) -> None:
+    """Raise :class:`NoDisplayError` (naming the fix) when no window can be shown.
+
+    A video driver chosen through ``SDL_VIDEODRIVER`` is respected (``dummy`` for scripted runs).
+    Otherwise, on Linux, ``DISPLAY`` or ``WAYLAND_DISPLAY`` must be set; and once ``pygame`` is
+    given and initialised, SDL must not have fallen back to its windowless drivers.
+    """
+    if os.environ.get("SDL_VIDEODRIVER"):
+        return
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise NoDisplayError(
+            "semi_envs.play opens a window, and this machine has no display (DISPLAY and "
+            f"WAYLAND_DISPLAY are unset). {_NO_DISPLAY_FIX}"
+        )
+    if pygame is not None and pygame.display.get_init():
+        driver = pygame.display.get_driver()
+        if driver in ("dummy", "offscreen"):
+            raise NoDisplayError(
+                f"semi_envs.play opens a window, but SDL found no display (video driver {driver!r}). "
+                f"{_NO_DISPLAY_FIX}"
+            )
+
+
 def _pressed_controls(pygame: Any) -> set[str]:
     keys = pygame.key.get_pressed()
     table = {
@@ -225,6 +261,7 @@ def play(
         then the running one).
     """
     pygame = _import_pygame()
+    check_display()  # before the env is built or any device is opened
     if isinstance(env, str):
         import semi_envs  # noqa: F401  (registers the ids)
 
@@ -243,6 +280,11 @@ def play(
     if sound:  # before pygame.init(), which would open the mixer at its default rate
         pygame.mixer.pre_init(frequency=int(rate), size=-16, channels=1, buffer=512)
     pygame.init()
+    try:
+        check_display(pygame)
+    except NoDisplayError:
+        pygame.quit()
+        raise
     channel, mixer = None, None
     if sound:
         try:
@@ -304,7 +346,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--fps", type=float, default=None, help="steps per second")
     parser.add_argument("--mute", action="store_true", help="no sound")
     args = parser.parse_args(argv)
-    result = play(args.env_id, seed=args.seed, scale=args.scale, fps=args.fps, sound=not args.mute)
+    try:
+        result = play(args.env_id, seed=args.seed, scale=args.scale, fps=args.fps, sound=not args.mute)
+    except (NoDisplayError, gym.error.DependencyNotInstalled) as exc:
+        print(f"semi_envs.play: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     print(f"steps {result['steps']}, episodes {result['episodes']}, returns {result['returns']}")
 
 
