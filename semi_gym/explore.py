@@ -37,6 +37,8 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import difflib
+import inspect
 import json
 import math
 import sys
@@ -96,17 +98,26 @@ class ExploreConfig:
     progress: bool = True
     tensorboard: bool = False
     verbose: int = 1
+    threads: int = 1
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the bad option and the fix."""
-        positive = ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "feature_dim")
+        positive = ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "feature_dim", "threads")
         for name in positive:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(self, name)}.")
         if self.vec not in ("dummy", "subproc"):
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
+        for name in ("intrinsic_coef", "extrinsic_coef", "learning_rate", "gamma", "ent_coef"):
+            if not math.isfinite(float(getattr(self, name))):
+                raise ValueError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(self, name)}.")
         if self.intrinsic_coef < 0 or self.extrinsic_coef < 0:
             raise ValueError("--intrinsic-coef and --extrinsic-coef must be >= 0 (0 switches a term off).")
+        if self.intrinsic_coef == 0 and self.extrinsic_coef == 0:
+            raise ValueError(
+                "--intrinsic-coef 0 and --extrinsic-coef 0: the agent would train on a reward of 0 at every step. "
+                "Fix: set --intrinsic-coef > 0 (exploration) or --extrinsic-coef > 0 (the env's reward)."
+            )
         if self.sync_every is not None and self.sync_every < 1:
             raise ValueError(f"--sync-every must be a positive number of steps, got {self.sync_every}.")
         if self.steps < self.n_envs * self.n_steps:
@@ -208,11 +219,77 @@ def make_vec_env(env_id: str, n_envs: int, *, seed: int = 0, env_kwargs: Mapping
     _register_ids(env_id)
     if ":" not in env_id and env_id not in gym.registry:
         known = sorted(i for i in gym.registry if i.startswith("SEMI/"))
-        raise ValueError(f"Unknown env id {env_id!r}. Registered SEMI ids: {known}. Fix: pass --env with one of them.")
-    fns = [_make_env_fn(env_id, env_kwargs or {}) for _ in range(n_envs)]
-    venv = SubprocVecEnv(fns) if vec == "subproc" else DummyVecEnv(fns)
+        close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.5)
+        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        raise ValueError(
+            f"Unknown env id {env_id!r}.{hint} Registered SEMI ids: {known}. Fix: pass --env with one of them."
+        )
+    env_kwargs = dict(env_kwargs or {})
+    check_env_kwargs(env_id, env_kwargs)
+    fns = [_make_env_fn(env_id, env_kwargs) for _ in range(n_envs)]
+    if vec == "subproc":  # an env that cannot be built fails here, with its message, not in a worker
+        _checked_make(env_id, env_kwargs, fns[0]).close()
+        venv = SubprocVecEnv(fns)
+    else:
+        venv = _checked_make(env_id, env_kwargs, lambda: DummyVecEnv(fns))
     venv.seed(seed)
     return VecMonitor(venv)
+
+
+def _env_options(env_id: str) -> tuple[set[str], bool]:
+    """Keyword options ``gym.make(env_id, **kw)`` takes, and whether it takes any (``**kwargs``)."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    spec = gym.spec(env_id)
+    creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
+    names = {"max_episode_steps", "disable_env_checker", *spec.kwargs}
+    open_ended = False
+    try:
+        params = inspect.signature(creator).parameters.values()
+    except (TypeError, ValueError):
+        return names, True
+    for p in params:
+        if p.kind == p.VAR_KEYWORD:
+            open_ended = True
+        elif p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD):
+            names.add(p.name)
+    game = getattr(creator, "game_class", None)  # the arcade games: their options are the game's
+    if game is not None and isinstance(getattr(game, "option_defaults", None), Mapping):
+        names |= set(game.option_defaults)
+        open_ended = False
+    return names, open_ended
+
+
+def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
+    """Raise ``ValueError`` naming the fix when ``env_kwargs`` holds an option ``env_id`` does not take."""
+    if ":" in env_id:
+        return
+    try:
+        names, open_ended = _env_options(env_id)
+    except Exception:  # noqa: BLE001 - the env's own error, at gym.make, is then the message
+        return
+    unknown = [k for k in env_kwargs if k not in names]
+    if unknown and not open_ended:
+        hints = []
+        for k in unknown:
+            close = difflib.get_close_matches(k, sorted(names), n=1, cutoff=0.6)
+            hints.append(f"{k!r} (did you mean {close[0]!r}?)" if close else repr(k))
+        raise ValueError(
+            f"--env-kwargs: {env_id} has no option {', '.join(hints)}; its options are "
+            f"{sorted(n for n in names if not n.startswith('_'))}. Fix: correct the key in --env-kwargs."
+        )
+
+
+def _checked_make(env_id: str, env_kwargs: Mapping[str, Any], make: Any) -> Any:
+    """``make()``, with the env's ``TypeError`` for a bad option turned into a ``ValueError`` naming --env-kwargs."""
+    try:
+        return make()
+    except TypeError as exc:
+        raise ValueError(
+            f"--env-kwargs {json.dumps(dict(env_kwargs))} rejected by {env_id}: {exc}. "
+            "Fix: correct the key or value in --env-kwargs."
+        ) from exc
 
 
 def _env_metadata(venv: Any) -> dict[str, Any]:
@@ -335,43 +412,66 @@ def _write_csv(path: Path, rows: Sequence[Mapping[str, float]]) -> None:
     tmp.replace(path)
 
 
-def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, title: str = "") -> Path:
-    """Write the PNG against env steps: exploration metric, reward components (log scale, raw
-    values before normalisation), and the reward models' accuracies (alignment accuracy and its
-    chance level for SEMI) when present."""
+def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = "") -> Any:
+    """The figure :func:`plot_curve` writes (a matplotlib ``Figure``; close it when done).
+
+    Panels against env steps: the exploration metric; the reward components (raw values before
+    normalisation, signed, on a symmetric log scale; every term's ``total`` dashed and drawn
+    first, so the components it sums stay visible on top of it); and the reward models'
+    accuracies (SEMI's alignment accuracy and its chance level) when present. Every line has
+    point markers, so a one-iteration run shows its single point.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     steps = [r["timesteps"] for r in rows]
-    last = rows[-1] if rows else {}
-    comp_keys = [k for k in last if k.startswith("reward/")]
-    acc_keys = [k for k in last if "accuracy" in k or k.endswith("_chance")]
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    comp_keys = [k for k in keys if k.startswith("reward/")]
+    # totals first (underneath), the parts they sum after them
+    comp_keys.sort(key=lambda k: 0 if k.rsplit("/", 1)[-1] == "total" else 1)
+    acc_keys = [k for k in keys if "accuracy" in k or k.endswith("_chance")]
     panels = 2 + bool(acc_keys)
     fig, axes = plt.subplots(panels, 1, figsize=(7, 2.6 * panels + 0.6), sharex=True)
     ax0, ax1 = axes[0], axes[1]
     ax0.plot(steps, [r.get(metric, math.nan) for r in rows], "o-")
     ax0.set_ylabel(metric.replace("_", " "))
     ax0.set_title(title)
-    for key in comp_keys:
-        ax1.plot(steps, [abs(r.get(key, math.nan)) for r in rows], label=key.split("/", 1)[1])
+    for z, key in enumerate(comp_keys):
+        total = key.rsplit("/", 1)[-1] == "total"
+        ax1.plot(steps, [r.get(key, math.nan) for r in rows], "--" if total else "-", marker="o",
+                 markersize=3, linewidth=2.5 if total else 1.5, alpha=0.6 if total else 1.0, zorder=2 + z,
+                 label=key.split("/", 1)[1])
     values = [abs(r[k]) for r in rows for k in comp_keys if k in r and math.isfinite(r[k]) and r[k] != 0]
     if values:
         ax1.set_yscale("symlog", linthresh=max(min(values), 1e-12))
-    ax1.set_ylabel("mean per step (|value|)")
+    ax1.set_ylabel("mean per step")
     if comp_keys:
         ax1.legend(fontsize="x-small", ncol=2)
     if acc_keys:
         for key in acc_keys:
             axes[2].plot(steps, [r.get(key, math.nan) for r in rows], "--" if key.endswith("_chance") else "-",
-                         label=key)
+                         marker="o", markersize=3, label=key)
         axes[2].set_ylabel("accuracy")
         axes[2].legend(fontsize="x-small")
+    if len(steps) == 1:  # one point: give the x axis a width so the point is not on the frame
+        for ax in axes:
+            ax.set_xlim(steps[0] * 0.5, steps[0] * 1.5 + 1)
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("environment steps")
     fig.tight_layout()
+    return fig
+
+
+def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, title: str = "") -> Path:
+    """Write :func:`curve_figure` to ``path`` (PNG) and return ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig = curve_figure(rows, metric, title)
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
@@ -391,23 +491,19 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     from semi_reward.sb3.callbacks import PolicySyncCallback, RewardLoggerCallback
     from semi_reward.sb3.extractor import multimodal_policy_kwargs
 
-    if torch.get_num_threads() > 2:
-        torch.set_num_threads(2)
-    out = config.out_dir()
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=2) + "\n")
+    torch.set_num_threads(config.threads)
     echo = _echo(config)
 
     venv = make_vec_env(config.env, config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs, vec=config.vec)
-    metadata = _env_metadata(venv)
-    from semi_reward.modalities import resolve_modalities
-
-    modalities = resolve_modalities(venv.observation_space, modalities=config.modalities, metadata=metadata)
-    reward_kwargs = {"modalities": modalities, "feature_dim": config.feature_dim, "seed": config.seed,
-                     "device": config.device, **config.reward_kwargs}
-    reward = build_reward(config.reward, venv.observation_space, venv.action_space, **reward_kwargs)
-    wrapped = wrap_reward(venv, reward, intrinsic_coef=config.intrinsic_coef,
-                          extrinsic_coef=config.extrinsic_coef, gamma=config.gamma)
+    try:
+        wrapped, reward, modalities = _build_reward_env(config, venv)
+    except BaseException:
+        venv.close()
+        raise
+    # only now, with env and reward built, is anything written
+    out = config.out_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=2) + "\n")
 
     rollout = config.n_envs * config.n_steps
     model = PPO(
@@ -454,6 +550,31 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     return ExploreResult(rows=rows, metric=exploration.metric, out_dir=out, files=files, model=model, reward=reward)
 
 
+def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[str, str]]:
+    """The reward and the wrapped venv; a bad env or ``--reward-kwargs`` is a ``ValueError`` naming the fix."""
+    from gymnasium import spaces
+
+    from semi_reward.modalities import resolve_modalities
+
+    if not isinstance(venv.observation_space, spaces.Dict):
+        raise ValueError(
+            f"{config.env} has a {type(venv.observation_space).__name__} observation space; semi-explore needs "
+            "a Dict of modalities (e.g. image and audio). Fix: pass --env with a SEMI/ id (e.g. "
+            "SEMI/Paddle-AV-v0 or SEMI/FetchPush-RGBD-v0), or wrap a pixel env into a Dict env of your own."
+        )
+    metadata = _env_metadata(venv)
+    modalities = resolve_modalities(venv.observation_space, modalities=config.modalities, metadata=metadata)
+    reward_kwargs = {"modalities": modalities, "feature_dim": config.feature_dim, "seed": config.seed,
+                     "device": config.device, **config.reward_kwargs}
+    try:
+        reward = build_reward(config.reward, venv.observation_space, venv.action_space, **reward_kwargs)
+    except TypeError as exc:
+        raise ValueError(f"--reward-kwargs {json.dumps(config.reward_kwargs)}: {exc}") from exc
+    wrapped = wrap_reward(venv, reward, intrinsic_coef=config.intrinsic_coef,
+                          extrinsic_coef=config.extrinsic_coef, gamma=config.gamma)
+    return wrapped, reward, modalities
+
+
 def _echo(config: ExploreConfig) -> Any:
     def echo(message: str) -> None:
         if config.verbose:
@@ -490,6 +611,18 @@ def _modalities(text: str) -> dict[str, str]:
     return out
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: ...)`` only where a default says something (not for on/off switches or None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None or isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction,
+                                                          argparse._StoreConstAction)):
+            return action.help or ""
+        if isinstance(action.default, dict) and not action.default:
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``semi-explore`` argument parser."""
     d = ExploreConfig()
@@ -497,35 +630,42 @@ def build_parser() -> argparse.ArgumentParser:
         prog="semi-explore",
         description="Train PPO (Stable-Baselines3) with an intrinsic reward on a multisensory env; report the "
         "exploration metric and every reward component per iteration; write CSV, PNG, agent and reward model.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_HelpFormatter,
     )
     p.add_argument("--env", default=d.env, help="Gymnasium env id (SEMI/... or any Dict-observation env)")
     p.add_argument("--reward", default=d.reward, help="reward spec, e.g. semi-pa, semi-p, icm, rnd, disagreement, 'semi-pa+disagreement'")
     p.add_argument("--steps", type=int, default=d.steps, help="total environment steps (all envs)")
-    p.add_argument("--n-envs", type=int, default=d.n_envs)
+    p.add_argument("--n-envs", type=int, default=d.n_envs, help="envs stepping together (SB3 VecEnv)")
     p.add_argument("--n-steps", type=int, default=d.n_steps, help="PPO rollout length per env (one iteration = n_envs*n_steps)")
-    p.add_argument("--batch-size", type=int, default=d.batch_size)
-    p.add_argument("--n-epochs", type=int, default=d.n_epochs)
-    p.add_argument("--lr", dest="learning_rate", type=float, default=d.learning_rate)
-    p.add_argument("--gamma", type=float, default=d.gamma)
-    p.add_argument("--ent-coef", type=float, default=d.ent_coef)
-    p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef)
-    p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef, help="beta of Eq. 6; 0 = intrinsic only (the paper's main setting)")
-    p.add_argument("--feature-dim", type=int, default=d.feature_dim)
-    p.add_argument("--modality-dropout", type=float, default=d.modality_dropout)
+    p.add_argument("--batch-size", type=int, default=d.batch_size, help="PPO minibatch size (capped at one rollout)")
+    p.add_argument("--n-epochs", type=int, default=d.n_epochs, help="PPO epochs per rollout")
+    p.add_argument("--lr", dest="learning_rate", type=float, default=d.learning_rate, help="PPO learning rate")
+    p.add_argument("--gamma", type=float, default=d.gamma, help="discount of PPO and of the reward normalizer")
+    p.add_argument("--ent-coef", type=float, default=d.ent_coef, help="PPO entropy bonus")
+    p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef,
+                   help="weight of the normalized intrinsic reward (>= 0)")
+    p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef,
+                   help="beta of Eq. 6, the weight of the env's reward; 0 = intrinsic only (the paper's main setting)")
+    p.add_argument("--feature-dim", type=int, default=d.feature_dim, help="feature size of the agent's and the reward's encoders")
+    p.add_argument("--modality-dropout", type=float, default=d.modality_dropout,
+                   help="probability of dropping a modality in the agent's fusion (Eq. 3), in [0, 1]")
     p.add_argument("--sync-every", type=int, default=None, help="steps between copies of the agent's policy into SEMI's pi_r (default: the reward's own)")
     p.add_argument("--no-policy-sync", dest="policy_sync", action="store_false",
-                   help="let SEMI imitate the agent with its own policy head instead of using the agent's policy as pi_r")
-    p.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object passed to gym.make")
-    p.add_argument("--reward-kwargs", type=_json_dict, default={}, help="JSON object passed to the reward")
+                   help="let SEMI imitate the agent with its own policy head instead of using the agent's policy as pi_r "
+                   "(default: the agent's policy is pi_r)")
+    p.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object passed to gym.make, e.g. '{\"image_size\": 84}'")
+    p.add_argument("--reward-kwargs", type=_json_dict, default={}, help="JSON object passed to the reward, e.g. '{\"batch_size\": 128}'")
     p.add_argument("--modalities", type=_modalities, default=None, help="override the env's modalities, e.g. rgb=image,depth=depth")
     p.add_argument("--vec", choices=("dummy", "subproc"), default=d.vec, help="SB3 vector env type")
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--device", default=d.device)
+    p.add_argument("--seed", type=int, default=d.seed, help="seed of the envs, the agent and the reward")
+    p.add_argument("--device", default=d.device, help="torch device of the agent and the reward: cpu, cuda or auto")
+    p.add_argument("--threads", type=int, default=d.threads,
+                   help="torch threads in this process (1 avoids oversubscription with envs on the same cores)")
     p.add_argument("--out", default=None, help="output folder (default runs/<env>_<reward>_s<seed>)")
-    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar (default: a tqdm bar)")
     p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs to <out>/sb3 (needs the tensorboard package)")
-    p.add_argument("--quiet", dest="verbose", action="store_const", const=0, default=d.verbose)
+    p.add_argument("--quiet", dest="verbose", action="store_const", const=0, default=d.verbose,
+                   help="print nothing but errors (default: one line per iteration)")
     return p
 
 

@@ -507,9 +507,13 @@ def make_reward(
     accepted = {name: _accepted_kwargs(f) for name, f in factories.items()}
     for key in kwargs:
         if not any(acc is None or key in acc for acc in accepted.values()):
+            known = sorted(set().union(*(acc for acc in accepted.values() if acc is not None))
+                           - {"self", "observation_space", "action_space"})
+            close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise TypeError(
-                f"make_reward got keyword {key!r}, which no term of {spec!r} accepts. "
-                "Fix: check its spelling, or pass it to one term with term_kwargs={name: {...}}."
+                f"make_reward got keyword {key!r}{hint}, which no term of {spec!r} accepts; they accept "
+                f"{known}. Fix: check its spelling, or pass it to one term with term_kwargs={{name: {{...}}}}."
             )
     built: list[tuple[str, IntrinsicReward, float]] = []
     for i, (name, weight) in enumerate(terms):

@@ -1,0 +1,84 @@
+"""``semi-explore`` misuse: exit 2 with a message naming the fix, before anything is written; help; curve."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from semi_gym.explore import build_parser, curve_figure, main  # noqa: E402
+
+FAST = ["--n-envs", "1", "--n-steps", "64", "--steps", "64", "--no-progress", "--quiet"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--env", "SEMI/Paddle-AV-v0", "--env-kwargs", json.dumps({"image_sise": 84})],
+     ["image_sise", "did you mean 'image_size'", "Fix:"]),
+    (["--env", "SEMI/FetchPush-RGBD-v0", "--env-kwargs", json.dumps({"image_sise": 84})],
+     ["image_sise", "did you mean 'image_size'", "Fix:"]),
+    (["--env", "SEMI/Paddle-AV-v0", "--reward", "semi-pa", "--reward-kwargs", json.dumps({"temprature": 1})],
+     ["temprature", "did you mean 'temperature'", "Fix:"]),
+    (["--env", "CartPole-v1"], ["Box observation space", "Dict", "Fix:"]),
+    (["--env", "SEMI/Padle-AV-v0"], ["Unknown env id", "Did you mean 'SEMI/Paddle-AV-v0'", "Fix:"]),
+    (["--env", "SEMI/Paddle-AV-v0", "--intrinsic-coef", "0", "--extrinsic-coef", "0"], ["reward of 0", "Fix:"]),
+    (["--env", "SEMI/Paddle-AV-v0", "--intrinsic-coef", "nan"], ["finite"]),
+    (["--env", "SEMI/Paddle-AV-v0", "--threads", "0"], ["--threads"]),
+])
+def test_bad_input_exits_2_with_the_fix_and_writes_nothing(tmp_path, capsys, argv, words):
+    out = tmp_path / "run"
+    assert main([*argv, "--out", str(out), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "semi-explore: error:" in err
+    for w in words:
+        assert w in err, (w, err)
+    assert not out.exists()
+
+
+def test_arcade_games_take_image_size_from_the_cli(tmp_path):
+    from semi_gym.explore import make_vec_env
+
+    venv = make_vec_env("SEMI/Paddle-AV-v0", 1, env_kwargs={"image_size": 80})
+    assert venv.observation_space["image"].shape == (80, 80, 3)
+    venv.close()
+
+
+def test_help_has_a_text_for_every_option_and_no_misleading_defaults():
+    parser = build_parser()
+    text = parser.format_help()
+    assert "(default: True)" not in text and "(default: False)" not in text and "(default: {})" not in text
+    for action in parser._actions:
+        assert action.help, action.option_strings
+    assert "--threads" in text
+
+
+def test_threads_default_is_one():
+    from semi_gym.explore import parse_args
+
+    assert parse_args([]).threads == 1
+    assert parse_args(["--threads", "2"]).threads == 2
+
+
+def _row(step, **values):
+    return {"timesteps": float(step), "extrinsic_return": 1.0, **values}
+
+
+def test_curve_single_iteration_and_signed_extrinsic():
+    import matplotlib.pyplot as plt
+
+    rows = [_row(256, **{"reward/perceptual": 0.5, "reward/total": 0.5, "reward/extrinsic_reward": -0.25,
+                         "semi/alignment_accuracy": 0.3})]
+    fig = curve_figure(rows, "extrinsic_return")
+    try:
+        lines = {ln.get_label(): ln for ax in fig.axes for ln in ax.get_lines()}
+        assert all(ln.get_marker() not in (None, "", "None") for ln in lines.values())  # one point shows
+        assert list(lines["extrinsic_reward"].get_ydata()) == [-0.25]  # signed, not |value|
+        # the total is drawn beneath the component it equals, dashed
+        assert lines["total"].get_zorder() < lines["perceptual"].get_zorder()
+        assert lines["total"].get_linestyle() == "--" and lines["perceptual"].get_linestyle() == "-"
+        x0, x1 = fig.axes[0].get_xlim()
+        assert x0 < 256 < x1 and not math.isclose(x0, x1)
+    finally:
+        plt.close(fig)
