@@ -303,3 +303,18 @@ def test_semi_file_round_trip(tmp_path):
     reward.save(tmp_path / "s.pt")
     back = IntrinsicReward.load(tmp_path / "s.pt")
     assert isinstance(back, SEMI) and back.num_observed == reward.num_observed
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -1.0])
+def test_semi_action_weight_must_be_finite_and_non_negative(value):
+    env = grid_env()
+    with pytest.raises(ValueError, match="action_weight .* finite number >= 0"):
+        SEMI(env.observation_space, env.action_space, action_weight=value, **SMALL)
+
+
+@pytest.mark.parametrize("clip", [0, -1.0, math.nan, math.inf])
+def test_normalizer_clip_must_be_finite_and_positive(clip):
+    from semi_reward import RewardNormalizer
+
+    with pytest.raises(ValueError, match="clip must be a finite number > 0"):
+        RewardNormalizer(1, clip=clip)
