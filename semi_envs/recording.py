@@ -7,7 +7,10 @@ step's audio, so the frame rate is ``sample_rate / window``: 15.625 fps for the 
 (1,024 samples at 16 kHz), 15 fps for the ALE games at frameskip 4 (2,048 samples at 30,720 Hz).
 
 The audio of a step is the env's ``audio`` observation: shape ``(L,)``, or ``(K, L)`` with
-``audio_history=K``, of which the newest window (the last row) is the step's own sound.
+``audio_history=K``, of which the newest window (the last row) is the step's own sound. An env
+whose ``metadata["audio_channels"]`` is ``C > 1`` has channels-first audio ``(C, L)`` (the ViZDoom
+ids: ``(2, L)``, left then right): it is recorded with all its channels (a stereo WAV, a stereo
+AAC track), see :func:`env_audio_channels`.
 
 Command line::
 
@@ -41,6 +44,7 @@ import numpy as np
 
 __all__ = [
     "Episode",
+    "env_audio_channels",
     "env_sample_rate",
     "main",
     "record_episode",
@@ -60,7 +64,7 @@ class Episode:
     """
 
     frames: np.ndarray  #: (T, H, W, 3) uint8
-    audio: np.ndarray  #: (T * window,) float32 in [-1, 1]
+    audio: np.ndarray  #: (T * window,) float32 in [-1, 1]; (T * window, C) for C channels
     sample_rate: int
     window: int
     rewards: list[float] = field(default_factory=list)  #: the T - 1 step rewards
@@ -88,8 +92,28 @@ def env_sample_rate(env: gym.Env) -> int:
     )
 
 
-def _step_audio(audio: np.ndarray) -> np.ndarray:
+def env_audio_channels(env: gym.Env) -> int:
+    """Channels of ``env``'s audio observation: ``metadata["audio_channels"]``, else 1.
+
+    With ``C > 1`` the observation is channels first, ``(C, L)``; with 1 it is ``(L,)`` or, with
+    ``audio_history=K``, ``(K, L)`` stacked windows (the newest last).
+    """
+    channels = env.unwrapped.metadata.get("audio_channels", 1)
+    if isinstance(channels, bool) or not isinstance(channels, (int, np.integer)) or channels < 1:
+        raise ValueError(f"metadata['audio_channels'] must be an int >= 1, got {channels!r}")
+    return int(channels)
+
+
+def _step_audio(audio: np.ndarray, channels: int = 1) -> np.ndarray:
+    """One step's sound: ``(L,)`` for mono, ``(L, C)`` (sample-major, as in a WAV) for ``C > 1``."""
     audio = np.asarray(audio, np.float32)
+    if channels > 1:
+        if audio.ndim != 2 or audio.shape[0] != channels:
+            raise ValueError(
+                f"the env declares {channels} audio channels: expected audio of shape "
+                f"({channels}, L), got {audio.shape}"
+            )
+        return audio.T
     if audio.ndim == 2:  # audio_history=K: (K, L), the newest window last
         return audio[-1]
     if audio.ndim != 1:
@@ -118,11 +142,13 @@ def rollout(
 
     Frames are ``env.render()`` when the env renders ``rgb_array`` (the upscaled frame), else the
     ``image`` observation. ``policy(obs) -> action``; default: uniform random actions from the
-    action space (seeded with ``seed``).
+    action space (seeded with ``seed``). The audio keeps every channel the env declares
+    (:func:`env_audio_channels`): ``(T * window,)`` mono, ``(T * window, C)`` otherwise.
     """
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     rate = int(sample_rate) if sample_rate is not None else env_sample_rate(env)
+    channels = env_audio_channels(env)
     use_render = getattr(env, "render_mode", None) == "rgb_array"
     if policy is None:
         env.action_space.seed(seed)
@@ -132,13 +158,13 @@ def rollout(
 
     obs, _ = env.reset(seed=seed)
     frames = [_rgb(env.render() if use_render else obs["image"])]
-    audio = [_step_audio(obs["audio"])]
+    audio = [_step_audio(obs["audio"], channels)]
     rewards: list[float] = []
     infos: list[dict[str, Any]] = []
     for _ in range(max_steps):
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         frames.append(_rgb(env.render() if use_render else obs["image"]))
-        audio.append(_step_audio(obs["audio"]))
+        audio.append(_step_audio(obs["audio"], channels))
         rewards.append(float(reward))
         infos.append(info)
         if terminated or truncated:
@@ -165,11 +191,18 @@ def upscale(frames: np.ndarray, min_side: int = 256) -> np.ndarray:
 
 
 def write_wav(path: str | Path, audio: np.ndarray, sample_rate: int) -> Path:
-    """Write mono float audio in [-1, 1] as 16-bit PCM WAV; return the path."""
+    """Write float audio in [-1, 1] as 16-bit PCM WAV; return the path.
+
+    ``audio`` is ``(n,)`` (mono) or ``(n, C)`` (``C`` channels, e.g. left and right).
+    """
     path = Path(path)
-    pcm = np.round(np.clip(np.asarray(audio, np.float64), -1.0, 1.0) * 32767).astype("<i2")
+    audio = np.asarray(audio, np.float64)
+    if audio.ndim not in (1, 2) or (audio.ndim == 2 and audio.shape[1] < 1):
+        raise ValueError(f"audio must have shape (n,) or (n, channels), got {audio.shape}")
+    channels = 1 if audio.ndim == 1 else audio.shape[1]
+    pcm = np.round(np.clip(audio, -1.0, 1.0) * 32767).astype("<i2")  # C order: interleaved
     with wave.open(str(path), "wb") as out:
-        out.setnchannels(1)
+        out.setnchannels(channels)
         out.setsampwidth(2)
         out.setframerate(int(sample_rate))
         out.writeframes(pcm.tobytes())

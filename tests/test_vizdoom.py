@@ -412,5 +412,57 @@ def test_semi_explore_runs_on_my_way_home(vizdoom, tmp_path):
     with open(out / "progress.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [int(float(r["timesteps"])) for r in rows] == [128, 256]
-    for col in ("reward/intrinsic_reward", "reward/action", "reward/perceptual", "train/value_loss"):
+    for col in (
+        "reward/intrinsic_reward",
+        "reward/action",
+        "reward/perceptual",
+        "train/value_loss",
+    ):
         assert math.isfinite(float(rows[-1][col])), col
+
+
+def test_recording_keeps_the_stereo_sound(vizdoom, tmp_path):
+    """``semi_envs.recording``: the rendered screen, and a stereo WAV (and AAC track) of the steps."""
+    import shutil
+    import subprocess
+    import wave
+
+    from PIL import Image
+
+    from semi_envs.recording import env_audio_channels, record_episode
+
+    actions = [3 if i == 5 else 0 for i in range(20)]  # one shot, heard in the step after the press
+    env, ref_env = gym.make(BASIC, render_mode="rgb_array"), gym.make(BASIC)
+    try:
+        assert env_audio_channels(env) == 2
+        script = iter(actions)
+        paths = record_episode(env, tmp_path / "basic", lambda _obs: next(script), seed=21,
+                               max_steps=len(actions), fmt="gif")  # fmt: skip
+        reference = _play(ref_env, actions, 21)
+    finally:
+        env.close()
+        ref_env.close()
+    n = len(reference)  # the reset and 20 steps
+    with wave.open(str(paths["wav"])) as w:
+        assert (w.getnchannels(), w.getframerate(), w.getnframes()) == (2, 16000, n * 1829)
+        pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2").reshape(n, 1829, 2)
+    want = np.stack(
+        [np.round(np.clip(s[0]["audio"].T.astype(np.float64), -1, 1) * 32767) for s in reference]
+    )
+    np.testing.assert_array_equal(pcm, want)  # every step's left and right, in step with the frames
+    assert not np.array_equal(pcm[..., 0], pcm[..., 1])  # the target is heard to one side
+    loud = [_rms(step / 32767) for step in pcm]
+    assert int(np.argmax(loud)) == 7  # the shot (trace index: reset + press + 1)
+    with Image.open(paths["gif"]) as gif:
+        assert gif.size == (160, 120)  # the rendered screen
+    if shutil.which("ffmpeg") and shutil.which("ffprobe"):
+        env = gym.make(BASIC, render_mode="rgb_array")
+        try:
+            mp4 = record_episode(env, tmp_path / "basic", seed=21, max_steps=10, fmt="mp4")["mp4"]
+        finally:
+            env.close()
+        probe = subprocess.run(
+            ["ffprobe", "-v", "error", "-show_entries", "stream=codec_type,channels", "-of", "csv=p=0",
+             str(mp4)], capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        assert sorted(probe.stdout.split()) == ["audio,2", "video"]

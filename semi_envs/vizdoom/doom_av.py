@@ -94,7 +94,9 @@ class DoomAVEnv(gym.Env):
     engine's start-up, which differ from run to run). ViZDoom returns no state after the episode
     ends: the final observation repeats the last screen with silence (the sound of the final
     step, e.g. BasicAudio's killing shot, is not returned).
-    `metadata["modalities"] = {"image": "image", "audio": "audio"}`.
+    `metadata["modalities"] = {"image": "image", "audio": "audio"}`; `metadata["audio_channels"]`
+    (2, or 1 for mono) tells `semi_envs.recording` and `semi_envs.play` that the audio's first
+    axis holds channels, so they record and play it in stereo.
 
     ## Action Space
 
@@ -194,6 +196,7 @@ class DoomAVEnv(gym.Env):
         "render_fps": VIZDOOM_TIC_RATE // 4,
         "modalities": {"image": "image", "audio": "audio"},
         "audio_sample_rate": 16000,
+        "audio_channels": 2,
     }
 
     def __init__(
@@ -287,6 +290,7 @@ class DoomAVEnv(gym.Env):
             **self.metadata,
             "render_fps": max(1, round(VIZDOOM_TIC_RATE / self.frame_skip)),
             "audio_sample_rate": self.sample_rate,
+            "audio_channels": self.audio_channels,
         }
         self._screen = np.zeros((*self._screen_hw, 3), np.uint8)
         self._image = self._resize(self._screen)
