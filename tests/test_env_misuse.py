@@ -43,6 +43,21 @@ def test_one_image_size_option_across_env_families():
 FETCH = "SEMI/FetchPush-RGBD-v0"
 
 
+def _fetch_ids():
+    from semi_envs.fetch import FETCH_IDS
+
+    return list(FETCH_IDS)
+
+
+@pytest.mark.parametrize("include_state", [False, True])
+@pytest.mark.parametrize("env_id", _fetch_ids())
+def test_sb3_check_env_on_every_fetch_id(env_id, include_state):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id, image_size=32, include_state=include_state)
+    sb3_checker.check_env(env, warn=False)  # warn=False: its advice that depth should be uint8
+    env.close()
+
+
 @pytest.mark.parametrize("include_state", [False, True])
 def test_sb3_and_gymnasium_check_env_on_the_made_fetch_env(include_state):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
