@@ -4,10 +4,14 @@ Run ``python -m semi_envs.play SEMI/<Name>-AV-v0`` (or an ``-ALE-AV-v0`` id). Ne
 optional extra ``pip install "semi-gym[play]"``.
 
 Keys: arrows or WASD move, SPACE fires; actions whose names are not a direction/fire combination
-(e.g. ``USE``) get the number keys 1-9 in order (the mapping is printed at start). With no key
+(e.g. ``USE``) get the number keys 1-9 in order (the mapping is printed at start). ViZDoom's
+buttons map onto the same controls (:data:`BUTTON_CONTROLS`: ``TURN_LEFT`` and ``MOVE_LEFT`` are
+left, ``MOVE_FORWARD`` up, ``ATTACK`` fire); an action whose controls an earlier action already
+has (``MOVE_LEFT`` after ``TURN_LEFT``) gets a number key. With no key
 pressed the env gets its no-op action. R resets, P pauses, ESC or closing the window quits.
 The game runs at its own pace: ``sample_rate / window`` steps per second (15.6 for the arcade
 games), each step's audio window queued on one mixer channel so sound and picture stay together.
+Stereo envs (``metadata["audio_channels"] == 2``, the ViZDoom ids) are played in stereo.
 
 The key-to-action core (:func:`parse_action`, :func:`action_from_keys`, :class:`KeyMap`) is plain
 Python, independent of pygame.
@@ -33,6 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 __all__ = [
+    "BUTTON_CONTROLS",
     "CONTROLS",
     "KeyMap",
     "action_from_keys",
@@ -46,6 +51,17 @@ __all__ = [
 #: The control words an action name is made of (ALE style: ``UPLEFTFIRE`` = up + left + fire).
 CONTROLS = ("up", "down", "left", "right", "fire")
 _NOOP_NAMES = ("NOOP", "NONE", "STAY", "IDLE")
+#: ViZDoom button names -> the controls that press them (turning and strafing share left/right:
+#: the first of them in the action order gets the arrows, the other a number key).
+BUTTON_CONTROLS: dict[str, frozenset[str]] = {
+    "ATTACK": frozenset({"fire"}),
+    "MOVE_FORWARD": frozenset({"up"}),
+    "MOVE_BACKWARD": frozenset({"down"}),
+    "TURN_LEFT": frozenset({"left"}),
+    "TURN_RIGHT": frozenset({"right"}),
+    "MOVE_LEFT": frozenset({"left"}),
+    "MOVE_RIGHT": frozenset({"right"}),
+}
 
 
 def parse_action(name: str) -> frozenset[str] | None:
@@ -80,7 +96,9 @@ class KeyMap:
     The exact combination wins; otherwise the largest combination made only of pressed controls
     (so UP+RIGHT+FIRE in a game without diagonals gives UP+FIRE or RIGHT+FIRE, never an unpressed
     direction); with nothing pressed, the no-op. Opposite directions cancel each other.
-    Actions that are not control combinations are reached with ``"1"`` ... ``"9"``.
+    Actions that are not control combinations (ViZDoom buttons count as the controls of
+    :data:`BUTTON_CONTROLS`), and actions whose combination an earlier action already has, are
+    reached with ``"1"`` ... ``"9"``.
 
     Args:
         names: the env's action names, in index order.
@@ -95,9 +113,11 @@ class KeyMap:
         for index, name in enumerate(self.names):
             combo = parse_action(name)
             if combo is None:
+                combo = BUTTON_CONTROLS.get(name.upper())
+            if combo is None or combo in self.combos.values():
                 if len(self.extra) < 9:
                     self.extra[str(len(self.extra) + 1)] = index
-            elif combo not in self.combos.values():
+            else:
                 self.combos[index] = combo
         noop = [i for i, c in self.combos.items() if not c]
         self.noop = noop[0] if noop else 0
@@ -147,8 +167,10 @@ def to_pcm(
 ) -> bytes:
     """One step's float audio as the mixer's 16-bit PCM bytes, resampled to its rate, per channel.
 
-    The device may not grant the env's rate (or mono); resampling keeps the pitch and the duration
-    right: the window still lasts exactly one step.
+    ``audio`` is ``(L,)`` (mono) or ``(C, L)`` (channels first, e.g. left and right). The device
+    may not grant the env's rate or channels; resampling keeps the pitch and the duration right:
+    the window still lasts exactly one step. Mono goes to every mixer channel; ``C`` channels go
+    one to one to a mixer of ``C`` channels, else their mean to every mixer channel.
 
     Example:
         >>> pcm = to_pcm(np.array([0.0, 1.0], np.float32), 8000, 16000, -16, 2)
@@ -158,13 +180,21 @@ def to_pcm(
     if abs(mixer_format) != 16:
         raise ValueError(f"the mixer runs {mixer_format}-bit audio; play needs 16-bit (size=-16)")
     audio = np.clip(np.asarray(audio, np.float64), -1.0, 1.0)
+    if audio.ndim == 1:
+        audio = audio[None]
+    if audio.ndim != 2:
+        raise ValueError(f"audio must have shape (L,) or (channels, L), got {audio.shape}")
+    if len(audio) != mixer_channels:
+        audio = audio.mean(axis=0, keepdims=True)
     if mixer_rate != rate:
-        n = max(1, round(len(audio) * mixer_rate / rate))
-        audio = np.interp(np.arange(n) * (rate / mixer_rate), np.arange(len(audio)), audio)
-    pcm = np.round(audio * 32767).astype(np.int16)
-    if mixer_channels > 1:
-        pcm = np.repeat(pcm[:, None], mixer_channels, axis=1)
-    return pcm.tobytes()
+        length = audio.shape[1]
+        n = max(1, round(length * mixer_rate / rate))
+        at = np.arange(n) * (rate / mixer_rate)
+        audio = np.stack([np.interp(at, np.arange(length), row) for row in audio])
+    pcm = np.round(audio.T * 32767).astype(np.int16)  # (n, channels): interleaved
+    if pcm.shape[1] != mixer_channels:
+        pcm = np.repeat(pcm, mixer_channels, axis=1)
+    return np.ascontiguousarray(pcm).tobytes()
 
 
 def _import_pygame() -> Any:
@@ -265,20 +295,26 @@ def play(
     if isinstance(env, str):
         import semi_envs  # noqa: F401  (registers the ids)
 
-        env = gym.make(env, render_mode="rgb_array")
-    from semi_envs.recording import env_sample_rate
+        made = gym.make(env, render_mode="rgb_array")
+        try:  # an env made here is closed here (ViZDoom: ends its engine process)
+            return play(made, seed=seed, scale=scale, fps=fps, sound=sound, max_steps=max_steps,
+                        key_source=key_source)  # fmt: skip
+        finally:
+            made.close()
+    from semi_envs.recording import env_audio_channels, env_sample_rate
 
     keymap = KeyMap(action_names(env))
     print(keymap.describe())
     obs, _ = env.reset(seed=seed)
     rate = env_sample_rate(env)
+    channels = env_audio_channels(env)  # > 1: channels-first audio (C, L), played as such
     window = obs["audio"].shape[-1]
     pace = fps if fps is not None else rate / window
     frame = _frame(env, obs)
     if scale is None:
         scale = max(1, 512 // frame.shape[0])
     if sound:  # before pygame.init(), which would open the mixer at its default rate
-        pygame.mixer.pre_init(frequency=int(rate), size=-16, channels=1, buffer=512)
+        pygame.mixer.pre_init(frequency=int(rate), size=-16, channels=channels, buffer=512)
     pygame.init()
     try:
         check_display(pygame)
@@ -289,7 +325,7 @@ def play(
     if sound:
         try:
             if not pygame.mixer.get_init():
-                pygame.mixer.init(frequency=int(rate), size=-16, channels=1, buffer=512)
+                pygame.mixer.init(frequency=int(rate), size=-16, channels=channels, buffer=512)
             mixer = pygame.mixer.get_init()  # (rate, format, channels) the device really gave
             channel = pygame.mixer.Channel(0)
         except pygame.error as exc:  # no audio device: play silently
@@ -320,7 +356,9 @@ def play(
                 steps += 1
                 ret += float(reward)
                 if channel is not None and mixer is not None:
-                    audio = np.asarray(obs["audio"], np.float32).reshape(-1, window)[-1]
+                    audio = np.asarray(obs["audio"], np.float32)
+                    if channels == 1:  # (L,), or (K, L) stacked windows: the newest
+                        audio = audio.reshape(-1, window)[-1]
                     channel.queue(pygame.mixer.Sound(buffer=to_pcm(audio, rate, *mixer)))
                 if terminated or truncated:
                     episodes += 1

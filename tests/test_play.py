@@ -145,3 +145,27 @@ def test_to_pcm_resamples_to_the_mixer_and_keeps_the_duration():
     assert abs(int(stereo[:, 0].max()) - 32767) < 200  # same loudness, same waveform
     with pytest.raises(ValueError, match="16-bit"):
         to_pcm(audio, 16000, 16000, 8, 1)
+
+
+def test_to_pcm_keeps_stereo_channels_and_folds_them_for_other_mixers():
+    left = np.linspace(-0.5, 0.5, 100, dtype=np.float32)
+    stereo = np.stack([left, -left])  # (2, L), channels first as the ViZDoom envs give it
+    pcm = np.frombuffer(to_pcm(stereo, 16000, 16000, -16, 2), np.int16).reshape(-1, 2)
+    np.testing.assert_array_equal(pcm[:, 0], np.round(left.astype(np.float64) * 32767))
+    np.testing.assert_array_equal(pcm[:, 1], -pcm[:, 0])
+    wide = np.frombuffer(to_pcm(stereo, 16000, 32000, -16, 2), np.int16).reshape(-1, 2)
+    assert len(wide) == 200 and np.array_equal(wide[:, 1], -wide[:, 0])
+    mono = np.frombuffer(to_pcm(stereo, 16000, 16000, -16, 1), np.int16)
+    np.testing.assert_array_equal(mono, np.zeros(100, np.int16))  # the mean of the channels
+    with pytest.raises(ValueError, match="channels"):
+        to_pcm(np.zeros((2, 2, 8), np.float32), 16000, 16000, -16, 2)
+
+
+def test_vizdoom_buttons_get_the_arrows_and_fire():
+    basic = KeyMap(["NOOP", "MOVE_LEFT", "MOVE_RIGHT", "ATTACK"])
+    assert (basic.action({"left"}), basic.action({"right"}), basic.action({"fire"})) == (1, 2, 3)
+    assert basic.extra == {}
+    home = KeyMap(["NOOP", "TURN_LEFT", "TURN_RIGHT", "MOVE_FORWARD", "MOVE_LEFT", "MOVE_RIGHT"])
+    assert (home.action({"left"}), home.action({"right"}), home.action({"up"})) == (1, 2, 3)
+    assert home.extra == {"1": 4, "2": 5}  # strafing: left/right already turn
+    assert "1: MOVE_LEFT" in home.describe()

@@ -154,3 +154,21 @@ def test_records_an_ale_episode_with_sound(tmp_path):
             gif.seek(k)
             total_ms += gif.info["duration"]
     assert abs(total_ms - 1000 * 41 / 15) <= 10
+
+
+def test_stereo_env_is_recorded_in_stereo(tmp_path):
+    """``metadata["audio_channels"] = 2``: ``(2, L)`` audio is left/right, not stacked windows."""
+    env = Beeper(history=2, length=4)
+    env.metadata = {**env.metadata, "audio_channels": 2}  # rows: left (-0.5), right (the tone)
+    episode = rollout(env, seed=0)
+    assert episode.audio.shape == (5 * 160, 2) and episode.window == 160
+    np.testing.assert_array_equal(episode.audio[:, 0], -0.5)
+    paths = record_episode(env, tmp_path / "ep", fmt="gif", seed=0)
+    with wave.open(str(paths["wav"])) as w:
+        assert (w.getnchannels(), w.getnframes()) == (2, 5 * 160)
+        pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2").reshape(5, 160, 2)
+    assert (pcm[..., 0] == -16384).all()
+    np.testing.assert_allclose(pcm[:, 0, 1] / 32767, 0.01 * np.arange(5), atol=1e-4)
+    env.metadata = {**env.metadata, "audio_channels": 3}
+    with pytest.raises(ValueError, match="3 audio channels"):
+        rollout(env, seed=0)

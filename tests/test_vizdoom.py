@@ -466,3 +466,31 @@ def test_recording_keeps_the_stereo_sound(vizdoom, tmp_path):
              str(mp4)], capture_output=True, text=True, check=True,
         )  # fmt: skip
         assert sorted(probe.stdout.split()) == ["audio,2", "video"]
+
+
+def test_play_session_in_stereo(vizdoom, monkeypatch):
+    """``semi_envs.play`` on an id, headless (SDL dummy drivers): a stereo mixer, the engine closed."""
+    pytest.importorskip("pygame", reason='pygame is not installed (pip install "semi-gym[play]")')
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
+    import pygame
+
+    from semi_envs.play import play
+
+    mixers, made = [], []
+    real_make = gym.make
+
+    def make(*args, **kwargs):
+        made.append(real_make(*args, **kwargs))
+        return made[-1]
+
+    def keys():
+        mixers.append(pygame.mixer.get_init())
+        return {"fire"}
+
+    monkeypatch.setattr(gym, "make", make)
+    result = play(BASIC, seed=0, max_steps=8, fps=1000, key_source=keys)
+    assert result["steps"] == 8 and result["episodes"] == 0
+    assert result["returns"][0] < -8 * 4  # the living reward and the shots' -5
+    assert mixers[0] is not None and mixers[0][0] == 16000 and mixers[0][2] == 2  # stereo
+    assert made[0].unwrapped.game is None  # play closed the env it made
