@@ -328,6 +328,28 @@ def test_the_shot_is_heard_in_the_step_after_attack(vizdoom):
         shot_env.close()
 
 
+def test_info_events_mark_the_shot_and_the_damage(vizdoom):
+    env = gym.make(BASIC)
+    try:
+        _, info = env.reset(seed=21)
+        assert info["events"] == ()
+        events = [env.step(3 if i == 5 else 0)[4]["events"] for i in range(10)]
+        assert events == [()] * 6 + [("shot",)] + [()] * 3  # the step after the press, as the sound
+    finally:
+        env.close()
+    env = gym.make("SEMI/HealthGathering-VizDoom-AV-v0")
+    try:
+        _, info = env.reset(seed=0)
+        health = [info["health"]]
+        for _ in range(20):  # standing on the acid floor
+            _, _, _, _, info = env.step(0)
+            assert ("hurt" in info["events"]) == (info["health"] < health[-1])
+            health.append(info["health"])
+        assert health[-1] < health[0]
+    finally:
+        env.close()
+
+
 def test_idle_steps_are_silent_with_music_off(vizdoom):
     env = gym.make("SEMI/MyWayHome-VizDoom-AV-v0")
     try:

@@ -20,7 +20,7 @@ from semi_envs.vizdoom.audio import VIZDOOM_TIC_RATE, StepAudio, source_rate_for
 from semi_envs.vizdoom.image import AreaResize
 from semi_envs.vizdoom.scenarios import SCENARIOS
 
-__all__ = ["INFO_VARIABLES", "DoomAVEnv"]
+__all__ = ["EVENTS", "INFO_VARIABLES", "DoomAVEnv"]
 
 #: ``info`` key -> ViZDoom ``GameVariable`` name, read every step (the engine's own values).
 INFO_VARIABLES: dict[str, str] = {
@@ -35,6 +35,32 @@ INFO_VARIABLES: dict[str, str] = {
     "angle": "ANGLE",
 }
 _INT_VARIABLES = ("health", "armor", "kills", "ammo", "dead")
+
+#: ``info["events"]`` names -> the change of the game variables over the step that marks them.
+#: ViZDoom reports no sound events; these are the game events that make the engine play a sound
+#: (the weapon's shot, a monster's death cry, the player's pain grunt, a pickup's chime), read
+#: from the variables after the step against those before it, in this order.
+EVENTS: dict[str, str] = {
+    "shot": "the selected weapon's ammo fell (it fired)",
+    "kill": "the kill count rose",
+    "hurt": "health fell",
+    "health": "health rose (a medikit or bonus picked up)",
+    "armor": "armour rose (armour picked up)",
+    "death": "the player died",
+}
+
+
+def _events(before: dict[str, Any], after: dict[str, Any]) -> tuple[str, ...]:
+    """The :data:`EVENTS` of a step, from its game variables before and after."""
+    happened = {
+        "shot": after["ammo"] < before["ammo"],
+        "kill": after["kills"] > before["kills"],
+        "hurt": after["health"] < before["health"],
+        "health": after["health"] > before["health"],
+        "armor": after["armor"] > before["armor"],
+        "death": bool(after["dead"]) and not before["dead"],
+    }
+    return tuple(name for name in EVENTS if happened[name])
 
 
 def _check_int(name: str, value: Any, low: int, high: int) -> int:
@@ -132,8 +158,14 @@ class DoomAVEnv(gym.Env):
 
     `info` holds the engine's game variables after the step: `health`, `armor`, `kills`, `ammo`
     (of the selected weapon), `dead`, `position_x`, `position_y`, `position_z`, `angle`
-    (degrees), and `episode_tic`. ViZDoom exposes no sound events (which sound played, from
-    where): the only record of the sound is the audio itself.
+    (degrees), `episode_tic`, and `events`: the step's game events of :data:`EVENTS`
+    (`"shot"`, `"kill"`, `"hurt"`, `"health"`, `"armor"`, `"death"`), read from the change of those
+    variables over the step (`()` at reset). ViZDoom exposes no sound events (which sound played,
+    from where): these are the game events that come with a sound, and the audio is the only
+    record of the sound itself. Heard in the same step: the shot (RMS about 0.3 against 0.1 to 0.17
+    without events, random play), DefendTheCenter's and DeadlyCorridor's kills (about 0.3), a
+    medikit picked up. Not heard: HealthGathering's acid damage (`"hurt"`, RMS about 0.001), and
+    whatever ends the episode (BasicAudio's kill, deaths: the final step's audio is silence).
 
     **Determinism.** Every ``reset`` seeds the engine with ``game.set_seed`` from
     ``self.np_random`` before ``new_episode``. ViZDoom's engine is deterministic given its seed
@@ -295,6 +327,7 @@ class DoomAVEnv(gym.Env):
         self._screen = np.zeros((*self._screen_hw, 3), np.uint8)
         self._image = self._resize(self._screen)
         self._finished = True
+        self._last_info: dict[str, Any] | None = None  # the previous step's, for info["events"]
 
     # ------------------------------------------------------------------ options
     @staticmethod
@@ -339,7 +372,7 @@ class DoomAVEnv(gym.Env):
         self._image = self._resize(self._screen)
         return {"image": self._image, "audio": self._audio(state.audio_buffer)}
 
-    def _info(self, state: Any) -> dict[str, Any]:
+    def _info(self, state: Any, before: dict[str, Any] | None = None) -> dict[str, Any]:
         if state is not None:
             values = state.game_variables.tolist()
         else:
@@ -348,6 +381,7 @@ class DoomAVEnv(gym.Env):
         for key in _INT_VARIABLES:
             info[key] = int(info[key])
         info["episode_tic"] = int(self.game.get_episode_time())
+        info["events"] = () if before is None else _events(before, info)
         return info
 
     # ------------------------------------------------------------------ gym API
@@ -382,7 +416,8 @@ class DoomAVEnv(gym.Env):
         self._finished = False
         self._screen = state.screen_buffer
         self._image = self._resize(self._screen)
-        return {"image": self._image, "audio": self._audio.silence()}, self._info(state)
+        self._last_info = self._info(state)
+        return {"image": self._image, "audio": self._audio.silence()}, dict(self._last_info)
 
     def step(
         self, action: int | np.integer
@@ -409,9 +444,11 @@ class DoomAVEnv(gym.Env):
             self._finished = True
             truncated = bool(game.is_episode_timeout_reached()) and not game.is_player_dead()
             obs = {"image": self._image, "audio": self._audio.silence()}
-            return obs, float(reward), not truncated, truncated, self._info(None)
+            self._last_info = self._info(None, self._last_info)
+            return obs, float(reward), not truncated, truncated, dict(self._last_info)
         state = game.get_state()
-        return self._observe(state), float(reward), False, False, self._info(state)
+        self._last_info = self._info(state, self._last_info)
+        return self._observe(state), float(reward), False, False, dict(self._last_info)
 
     def render(self) -> np.ndarray | None:
         """The rendered screen (``resolution``, RGB) for ``render_mode="rgb_array"``, else None."""
