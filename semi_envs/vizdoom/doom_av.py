@@ -164,8 +164,10 @@ class DoomAVEnv(gym.Env):
     from where): these are the game events that come with a sound, and the audio is the only
     record of the sound itself. Heard in the same step: the shot (RMS about 0.3 against 0.1 to 0.17
     without events, random play), DefendTheCenter's and DeadlyCorridor's kills (about 0.3), a
-    medikit picked up. Not heard: HealthGathering's acid damage (`"hurt"`, RMS about 0.001), and
-    whatever ends the episode (BasicAudio's kill, deaths: the final step's audio is silence).
+    medikit picked up. Heard in the steps after: the player's pain grunt (`"hurt"`; on
+    HealthGathering's acid floor the `"hurt"` step itself is silent and the grunt fills the next
+    four steps, RMS 0.06, 0.16, 0.04, 0.01). Not heard: whatever ends the episode (BasicAudio's
+    kill, deaths: the final step's audio is silence).
 
     **Determinism.** Every ``reset`` seeds the engine with ``game.set_seed`` from
     ``self.np_random`` before ``new_episode``. ViZDoom's engine is deterministic given its seed
