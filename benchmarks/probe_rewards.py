@@ -117,6 +117,7 @@ def summarise() -> str:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--only", nargs="*", default=None, help="run the settings whose names contain these strings")
+    p.add_argument("--skip", nargs="*", default=(), help="leave out the settings whose names contain these strings")
     p.add_argument("--rewards", default="semi-pa", help="semi-probe --rewards")
     p.add_argument("--seeds", nargs="+", default=list(SEEDS))
     p.add_argument("--jobs", type=int, default=2)
@@ -125,7 +126,8 @@ def main() -> None:
     p.add_argument("--summary-only", action="store_true")
     args = p.parse_args()
     if not args.summary_only:
-        names = [n for n in CAMPAIGN if args.only is None or any(s in n for s in args.only)]
+        names = [n for n in CAMPAIGN if (args.only is None or any(s in n for s in args.only))
+                 and not any(s in n for s in args.skip)]
         extra = ["--reward-kwargs", args.reward_kwargs] if args.reward_kwargs else []
         run_campaign(names, args.rewards, args.seeds, args.jobs, args.suffix, extra)
     print(summarise())
