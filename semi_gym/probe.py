@@ -480,12 +480,16 @@ def plot_probe(rows: Sequence[Mapping[str, Any]], runs: Sequence[Mapping[str, An
         ax.axhline(0.5, color="grey", lw=0.8, ls="--")
         ax.set_xticks(range(len(comps)))
         ax.set_xticklabels(comps, rotation=35, ha="right", fontsize=8)
-        ax.set_ylim(0, 1)
-        acc = [r["alignment_accuracy"] for r in runs if r["reward"] == spec and "alignment_accuracy" in r]
-        extra = f"\nalignment {np.mean(acc):.3f} (chance {runs[0].get('alignment_chance', 0):.4f})" if acc else ""
+        ax.set_ylim(0, 1.15)
+        mine_runs = [r for r in runs if r["reward"] == spec and "alignment_accuracy" in r]
+        extra = ""
+        if mine_runs:
+            acc = np.mean([r["alignment_accuracy"] for r in mine_runs])
+            chance = np.mean([r["alignment_chance"] for r in mine_runs])
+            extra = f"\nheld-out alignment {acc:.3f} (chance {chance:.4f})"
         ax.set_title(f"{spec}{extra}", fontsize=9)
         if mine:
-            ax.legend(fontsize=7, loc="lower right")
+            ax.legend(fontsize=7, loc="upper right", ncol=3)
     axes[0][0].set_ylabel("AUC: flagged steps score higher (> 0.5)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
