@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from semi_gym.probe import plot_probe
+
 OUT = Path(__file__).resolve().parent / "results" / "probe"
 GAMES = ("MazeChase", "FormationShooter", "WaveShooter", "Paddle", "LaneShooter", "Rooms")
 SEEDS = ("0", "1", "2")
@@ -83,6 +85,7 @@ def summarise() -> str:
     summary = []
     for folder in sorted(p for p in OUT.iterdir() if (p / "probe.json").exists()):
         data = json.loads((folder / "probe.json").read_text())
+        plot_probe(data["rows"], data["runs"], folder / "probe.png", title=f"{data['config']['env']} ({folder.name})")
         rewards = list(dict.fromkeys(r["reward"] for r in data["runs"]))
         for spec in rewards:
             runs = [r for r in data["runs"] if r["reward"] == spec]
