@@ -1,4 +1,4 @@
-"""The reward wrappers under RL libraries beyond SB3: TorchRL and skrl train PPO on an AV game.
+"""The reward wrappers under RL libraries beyond SB3: TorchRL and skrl train PPO on an AV game and on Fetch.
 
 Both step the env under ``torch.no_grad()``, so these also check that the reward trains whatever
 grad mode its caller is in. Each test is skipped when its library is not installed
@@ -44,5 +44,30 @@ def test_skrl_ppo_trains_through_the_reward_wrapper(reward):
         "--epochs", "1", "--mini-batches", "2", "--reward-batch", "32",
     ])
     assert stats["timesteps"] == 256
+    assert stats["reward_updates"] >= 256 // 32 - 1
+    assert stats["policy_changed"]
+
+
+FETCH = ["--env-id", "SEMI/FetchPush-RGBD-v0", "--reward", "semi-pa", "--env-kwargs", '{"image_size": 32}']
+
+
+@pytest.mark.torchrl
+def test_torchrl_ppo_on_fetch_box_actions():
+    pytest.importorskip("torchrl")
+    stats = _load("torchrl_ppo_semi").main([
+        *FETCH, "--total-frames", "256", "--frames-per-batch", "128", "--epochs", "1", "--minibatch", "64",
+        "--reward-batch", "32",
+    ])
+    assert stats["frames"] == 256 and stats["reward_updates"] >= 256 // 32 - 1
+    assert stats["policy_changed"]
+
+
+@pytest.mark.skrl
+def test_skrl_ppo_on_fetch_box_actions():
+    pytest.importorskip("skrl")
+    stats = _load("skrl_ppo_semi").main([
+        *FETCH, "--timesteps", "256", "--rollouts", "64", "--epochs", "1", "--mini-batches", "2",
+        "--reward-batch", "32",
+    ])
     assert stats["reward_updates"] >= 256 // 32 - 1
     assert stats["policy_changed"]
