@@ -15,7 +15,8 @@ import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.arcade.audio import mix
 
 ARCADE_IDS = sorted(
-    i for i in gym.registry if i.startswith("SEMI/") and i.endswith("-AV-v0") and "-ALE-" not in i
+    i for i, spec in gym.registry.items()
+    if i.startswith("SEMI/") and str(spec.entry_point).startswith("semi_envs.arcade.")
 )
 MULTI_SOUND_IDS = [i for i in ARCADE_IDS if i != "SEMI/Paddle-AV-v0"]  # Paddle has one sound
 MAZE = "SEMI/MazeChase-AV-v0"
