@@ -290,7 +290,8 @@ def test_seeded_episodes_repeat_across_processes_and_history(vizdoom):
 
 def test_async_vector_env_with_two_workers(vizdoom):
     # spawn: a forked worker would inherit the GL state that earlier tests of this process created
-    envs = gym.vector.AsyncVectorEnv([lambda: gym.make(BASIC) for _ in range(2)], context="spawn")
+    # (and a spawned worker imports semi_envs through the "module:id" form)
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make(f"semi_envs:{BASIC}") for _ in range(2)], context="spawn")
     try:
         obs, infos = envs.reset(seed=[4, 4])
         assert obs["audio"].shape == (2, 2, 1829) and obs["image"].shape == (2, 64, 64, 3)
