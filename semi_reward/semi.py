@@ -582,10 +582,8 @@ class SEMI(IntrinsicReward):
     def _tensors(self, rows: Mapping[str, np.ndarray]) -> dict[str, torch.Tensor]:
         return {key: torch.as_tensor(v, device=self.device) for key, v in rows.items()}
 
-    def _digests(self, obs: Mapping[str, np.ndarray | torch.Tensor]) -> torch.Tensor | None:
-        """``(B, M)`` stream digests (``None`` with ``negatives="literal"``)."""
-        if self.negatives == "literal":
-            return None
+    def _digests(self, obs: Mapping[str, np.ndarray | torch.Tensor]) -> torch.Tensor:
+        """``(B, M)`` stream digests (for the false-negative rule and the alignment metric)."""
         cpu = {k: (v.cpu().numpy() if isinstance(v, torch.Tensor) else v) for k, v in obs.items()}
         return torch.from_numpy(self.digest(cpu)).to(self.device)
 
@@ -593,7 +591,7 @@ class SEMI(IntrinsicReward):
         """``(B, M, F)`` features of raw observations."""
         return self.nets[encoder].stacked(obs)
 
-    def _encode_rows(self, idx) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def _encode_rows(self, idx) -> tuple[torch.Tensor, torch.Tensor]:
         rows = self.buffer.get(np.asarray(idx))[self._field]
         with torch.no_grad():
             return F.normalize(self._features(self._tensors(rows)), dim=-1), self._digests(rows)
@@ -611,8 +609,7 @@ class SEMI(IntrinsicReward):
             # a short cache holds all rows [0, have) of the (append-only) buffer: add the new rows
             feats, digests = self._encode_rows(np.arange(have, min(n, self.reference_size)))
             self._ref_feats = torch.cat([self._ref_feats, feats], dim=0)
-            if digests is not None:
-                self._ref_digests = torch.cat([self._ref_digests, digests], dim=0)
+            self._ref_digests = torch.cat([self._ref_digests, digests], dim=0)
         else:
             k = min(self.reference_size, n)
             self._ref_feats, self._ref_digests = self._encode_rows(
@@ -658,7 +655,7 @@ class SEMI(IntrinsicReward):
     def _loss(self, batch):
         obs = batch[self._field]
         digests = self._digests(obs)
-        exclude = None if digests is None else false_negative_mask(digests)
+        exclude = None if self.negatives == "literal" else false_negative_mask(digests)
         feats = self._features(obs)  # (N, M, F)
         losses = perceptual_losses(feats, self.temperature, None, self.include_self, exclude=exclude)
         n, m, _ = feats.shape
@@ -671,7 +668,7 @@ class SEMI(IntrinsicReward):
                 r_a = action_incongruity(self._pi_r(obs, u))
                 self.nets["term_scale"].update(torch.stack([perceptual_reward(losses.detach()), r_a], dim=1))
         # this minibatch becomes the next reference batch when it is big enough (see docstring)
-        self._pending_ref = (u[: self.reference_size], None if digests is None else digests[: self.reference_size])
+        self._pending_ref = (u[: self.reference_size], digests[: self.reference_size])
         metrics = {"perceptual_loss": perceptual.item(), "alignment_accuracy": acc, "alignment_chance": chance}
         loss = perceptual
         if self.use_action and self._policy_fn is None and "actions" in batch:
@@ -710,5 +707,4 @@ class SEMI(IntrinsicReward):
         ref, digests = state.get("ref_feats"), state.get("ref_digests")
         self._ref_feats = None if ref is None else ref.to(self.device)
         self._ref_digests = None if digests is None else digests.to(self.device)
-        self._ref_stale = bool(state.get("ref_stale", True)) or (
-            self._ref_feats is not None and self._ref_digests is None and self.negatives != "literal")
+        self._ref_stale = bool(state.get("ref_stale", True)) or (self._ref_feats is not None and self._ref_digests is None)
