@@ -60,7 +60,7 @@ def test_seeded_rollouts_are_deterministic_audio_included(env_id):
 
 @pytest.mark.parametrize("env_id", ARCADE_IDS)
 def test_procedural_sound_design_changes_per_reset_and_fixed_level_freezes_it(env_id):
-    env = gym.make(env_id)
+    env = gym.make(env_id, sound_design="per_seed")  # the default shares one design across seeds
     env.reset(seed=1)
     bank1 = env.unwrapped.game.bank.copy()
     env.reset(seed=2)

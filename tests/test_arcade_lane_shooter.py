@@ -76,7 +76,7 @@ def test_standing_still_is_silent_moving_hums():
 
 
 def test_hum_is_redrawn_per_reset_and_frozen_by_fixed_level():
-    env = gym.make(ENV_ID)
+    env = gym.make(ENV_ID, sound_design="per_seed")  # the default shares one design across seeds
     hums = []
     for seed in (0, 1):
         env.reset(seed=seed)

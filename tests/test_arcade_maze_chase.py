@@ -125,7 +125,7 @@ def test_power_pellet_turns_chasers_blue_on_screen_and_edible_for_points():
 
 
 def test_sound_design_differs_between_events_and_resets():
-    env = gym.make(ENV_ID)
+    env = gym.make(ENV_ID, sound_design="per_seed")  # the default shares one design across seeds
     game = env.unwrapped.game
     env.reset(seed=0)
     bank = game.bank[0].copy()

@@ -76,7 +76,7 @@ def test_miss_costs_a_life_silently_and_three_misses_end_the_episode():
 
 
 def test_clicks_differ_between_resets_but_not_with_fixed_level():
-    env = gym.make(ENV_ID)
+    env = gym.make(ENV_ID, sound_design="per_seed")  # the default shares one design across seeds
     clicks = []
     for seed in range(3):
         env.reset(seed=seed)

@@ -20,7 +20,7 @@ ARCADE_IDS = sorted(
 )
 MULTI_SOUND_IDS = [i for i in ARCADE_IDS if i != "SEMI/Paddle-AV-v0"]  # Paddle has one sound
 MAZE = "SEMI/MazeChase-AV-v0"
-SPARSE, SPARSE_STEPS = {"SEMI/Rooms-AV-v0"}, 1500  # random play seldom makes its events: play longer
+SPARSE, SPARSE_STEPS = {"SEMI/Rooms-AV-v0", "SEMI/Paddle-AV-v0"}, 1500  # random play seldom makes their (sounded) events: play longer
 
 
 def _sound_rows(game) -> tuple[list[int | None], list[int]]:
@@ -65,8 +65,8 @@ def _play(env, steps: int, seed: int):
 @pytest.mark.parametrize("env_id", ARCADE_IDS)
 @settings(max_examples=3, deadline=None)
 @given(seed=st.integers(0, 2**31 - 2))
-def test_fixed_sound_design_keeps_the_sounds_until_a_new_seed(env_id, seed):
-    env = gym.make(env_id)
+def test_per_seed_sound_design_keeps_the_sounds_until_a_new_seed(env_id, seed):
+    env = gym.make(env_id, sound_design="per_seed")
     game = env.unwrapped.game
     env.reset(seed=seed)
     bank = game.bank.copy()
@@ -82,7 +82,26 @@ def test_fixed_sound_design_keeps_the_sounds_until_a_new_seed(env_id, seed):
     np.testing.assert_array_equal(game.bank, bank)
 
 
-def test_fixed_sound_design_an_event_sounds_the_same_in_every_episode():
+@pytest.mark.parametrize("env_id", ARCADE_IDS)
+def test_shared_sound_design_is_the_same_for_every_seed_and_env(env_id):
+    banks = []
+    for seed in (0, 1, 2**20):
+        env = gym.make(env_id)  # sound_design="shared" is the default
+        env.reset(seed=seed)
+        banks.append(env.unwrapped.game.bank.copy())
+        env.reset()
+        np.testing.assert_array_equal(env.unwrapped.game.bank, banks[-1])
+    assert all(np.array_equal(b, banks[0]) for b in banks)
+    vec = gym.make_vec(env_id, num_envs=3)
+    vec.reset(seed=7)
+    for i in range(3):
+        np.testing.assert_array_equal(vec.unwrapped.game.bank[i], banks[0][0])
+    other = gym.make(env_id, sound_seed=1)
+    other.reset(seed=0)
+    assert not np.array_equal(other.unwrapped.game.bank, banks[0]), "another sound_seed, another design"
+
+
+def test_shared_sound_design_an_event_sounds_the_same_in_every_episode():
     env = gym.make(MAZE, max_episode_steps=120)
     game = env.unwrapped.game
     pellet = game.event_index["pellet"]
@@ -111,10 +130,11 @@ def test_per_level_sound_design_redraws_the_sounds_at_every_reset(env_id):
     np.testing.assert_array_equal(game.bank, banks[0])
 
 
+@pytest.mark.parametrize("design", ["shared", "per_seed"])
 @pytest.mark.parametrize("env_id", ARCADE_IDS)
-def test_the_sound_design_changes_the_sounds_only(env_id):
-    """Same seed, both designs: the same palettes, levels, dynamics and random streams."""
-    envs = [gym.make(env_id, sound_design=d, max_episode_steps=80) for d in ("fixed", "per_level")]
+def test_the_sound_design_changes_the_sounds_only(env_id, design):
+    """Same seed, two designs: the same palettes, levels, dynamics and random streams."""
+    envs = [gym.make(env_id, sound_design=d, max_episode_steps=80) for d in (design, "per_level")]
     plays = [_play(e, 300, seed=8) for e in envs]
     differ = False
     for (oa, ra, ia, ca), (ob, rb, ib, cb) in zip(*plays, strict=True):
@@ -129,19 +149,19 @@ def test_the_sound_design_changes_the_sounds_only(env_id):
 
 
 def test_first_reset_without_seed_draws_the_sounds_once():
-    env = gym.make(MAZE)
+    env = gym.make(MAZE, sound_design="per_seed")
     game = env.unwrapped.game
     env.reset()
     bank = game.bank.copy()
     env.reset()
     np.testing.assert_array_equal(game.bank, bank)
     env.reset(seed=5)
-    other = gym.make(MAZE)
+    other = gym.make(MAZE, sound_design="per_seed")
     other.reset(seed=5)
     np.testing.assert_array_equal(game.bank, other.unwrapped.game.bank)
 
 
-@pytest.mark.parametrize("design", ["fixed", "per_level"])
+@pytest.mark.parametrize("design", ["shared", "per_seed", "per_level"])
 def test_fixed_level_keeps_the_level_seeds_sounds(design):
     banks = []
     for seed in (1, 2):
@@ -155,7 +175,7 @@ def test_fixed_level_keeps_the_level_seeds_sounds(design):
         np.testing.assert_array_equal(b, ref.unwrapped.game.bank)
 
 
-@pytest.mark.parametrize("design", ["fixed", "per_level"])
+@pytest.mark.parametrize("design", ["shared", "per_seed", "per_level"])
 def test_vector_env_sound_design_is_the_single_envs(design):
     n, seed = 3, 20
     vec = gym.make_vec(MAZE, num_envs=n, sound_design=design)
@@ -170,7 +190,7 @@ def test_vector_env_sound_design_is_the_single_envs(design):
         s.reset()
     for i, s in enumerate(singles):
         np.testing.assert_array_equal(vec.unwrapped.game.bank[i], s.unwrapped.game.bank[0])
-    assert np.array_equal(vec.unwrapped.game.bank, before) == (design == "fixed")
+    assert np.array_equal(vec.unwrapped.game.bank, before) == (design != "per_level")
 
 
 # ------------------------------------------------------------------------------ incongruity knob
@@ -438,6 +458,8 @@ def test_knob_is_deterministic_and_pickles():
         ({"incongruity": 0.7, "sound_dropout": 0.5}, "sum must be <= 1; lower one of them"),
         ({"sound_design": "per_reset"}, "sound_design='per_reset' is not one of"),
         ({"sound_design": 1}, "sound_design=1 is not one of"),
+        ({"sound_seed": -1}, "sound_seed=-1 must be an int >= 0"),
+        ({"sound_seed": 1.5}, "sound_seed=1.5 must be an int >= 0"),
     ],
 )
 @pytest.mark.parametrize("vector", [False, True])

@@ -76,7 +76,7 @@ def test_last_building_falling_ends_the_game_with_its_sounds():
 
 
 def test_levels_and_sounds_are_drawn_per_reset_unless_fixed():
-    env = gym.make(ENV_ID)
+    env = gym.make(ENV_ID, sound_design="per_seed")  # the default shares one design across seeds
     layouts, banks = set(), []
     for seed in range(6):
         env.reset(seed=seed)

@@ -2,7 +2,7 @@
 
 A game names its sounds and gives, for each, a :class:`SoundRange`: the *ranges* its sound design
 is drawn from (kind, pitch, sweep, duration, attack, gain, partials). The engine draws one concrete
-waveform per sound and environment (:func:`synthesize`; per seed, or at every reset with
+waveform per sound and environment (:func:`synthesize`; once for the game, per seed, or at every reset with
 ``sound_design="per_level"``, see :mod:`semi_envs.arcade.engine`) and stores them in a bank of
 shape ``(num_envs, n_events, window)``; a step's audio is then a single batched matrix product of the
 step's event counts with that bank (:func:`mix`), clipped to ``[-1, 1]``. No synthesis happens while
@@ -108,7 +108,7 @@ def skip_sound(spec: SoundRange, rng: np.random.Generator, sample_rate: int, win
     """Advance ``rng`` exactly as :func:`synthesize` would, without rendering (cheap).
 
     The engine calls it where a level generator used to draw the sound bank and no longer does
-    (``sound_design="fixed"``), so the palette and level drawn after it stay the same.
+    (``sound_design="shared"`` or ``"per_seed"``), so the palette and level drawn after it stay the same.
     """
     _draw(spec, rng, sample_rate, window)
 

@@ -75,16 +75,22 @@ Timing, audio and image
   ``clip(counts @ bank, -1, 1)``: every event of the step adds its own sound, starting at the
   window's first sample and ending inside it; no event means exact silence (zeros), except
   sustained background sounds a game emits on purpose.
-* ``sound_design="fixed"`` (default): an env's bank is drawn from a generator derived from the seed
-  sequence of its ``np_random`` (after ``reset(seed=s)``: ``SeedSequence(s, spawn_key=(0x534F554E44,))``),
-  so it is drawn again only when ``np_random`` is replaced: ``reset(seed=...)``, the first reset
-  (seeded or not), or assigning ``env.np_random``. Resets without a seed and autoresets keep each
-  event's sound, so sound and event stay associated across episodes; vector env ``i`` reset with
-  ``seed=s`` has the sounds of the single env reset with ``seed=s + i``. ``sound_design="per_level"``:
-  the bank is drawn again at every reset, from the level generator (between palette and level).
-  The level generator advances the same in both designs (the fixed design skips the sound draws
-  without rendering them), so a seed gives the same palettes, levels and dynamics in both; only
-  the sounds differ. With ``fixed_level=True`` the sounds are the level seed's in both designs.
+* ``sound_design="shared"`` (default): every env of the game, whatever its seed, plays the same
+  sounds, drawn from ``sound_seed`` (default 0; ``SeedSequence(sound_seed, spawn_key=(0x534F554E44,))``),
+  as a cartridge game has one sound per event. A model that learns which sound goes with which
+  sight then learns one association across all parallel envs and episodes: measured with the
+  reward probe, SEMI's AUC for sounds swapped by the incongruity knob was 0.41 with a sound design
+  per env seed and 0.70 with one shared design (MazeChase, 8 envs). ``sound_design="per_seed"``: an
+  env's bank is drawn from a generator derived from the seed sequence of its ``np_random`` (after
+  ``reset(seed=s)``: ``SeedSequence(s, spawn_key=(0x534F554E44,))``), so it is drawn again only
+  when ``np_random`` is replaced: ``reset(seed=...)``, the first reset (seeded or not), or
+  assigning ``env.np_random``; vector env ``i`` reset with ``seed=s`` has the sounds of the single
+  env reset with ``seed=s + i``. In both, resets without a seed and autoresets keep each event's
+  sound. ``sound_design="per_level"``: the bank is drawn again at every reset, from the level
+  generator (between palette and level). The level generator advances the same in all designs
+  (the others skip the sound draws without rendering them), so a seed gives the same palettes,
+  levels and dynamics in all; only the sounds differ. With ``fixed_level=True`` the sounds are the
+  level seed's in every design.
 * ``incongruity=p`` and ``sound_dropout=q`` (probabilities, ``p + q <= 1``, default 0): every
   occurrence of an event that has a sound draws ``u`` uniform in [0, 1): ``u < q``: it makes no
   sound; ``q <= u < q + p``: it makes another of the game's sounds, uniformly among the distinct
@@ -161,9 +167,9 @@ for _a in _ACTION_ARRAYS:
     _a.flags.writeable = False
 _ENGINE_OPTIONS = (
     "image_size", "size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
-    "sound_design", "incongruity", "sound_dropout",
+    "sound_design", "sound_seed", "incongruity", "sound_dropout",
 )
-SOUND_DESIGNS = ("fixed", "per_level")
+SOUND_DESIGNS = ("shared", "per_seed", "per_level")
 _M64 = (1 << 64) - 1
 _SOUND_KEY = 0x534F554E44  # spawn key of the sound-design generator derived from an env's seed
 _ITAG = 0x494E434F4E475255  # mixed into an env's stream key for the incongruity numbers
@@ -770,21 +776,45 @@ def _level_rng(fixed_level: bool, level_seed: int, rng: np.random.Generator) -> 
     return np.random.default_rng(level_seed) if fixed_level else rng
 
 
-def _check_level_args(fixed_level: Any, level_seed: Any, sound_design: Any = "fixed") -> None:
+def _check_level_args(fixed_level: Any, level_seed: Any, sound_design: Any = "shared", sound_seed: Any = 0) -> None:
     if not isinstance(fixed_level, (bool, np.bool_)):
         raise TypeError(f"fixed_level={fixed_level!r} must be True or False (pick the level with level_seed=)")
     if not isinstance(level_seed, (int, np.integer)) or isinstance(level_seed, bool) or level_seed < 0:
         raise ValueError(f"level_seed={level_seed!r} must be an int >= 0")
     if not isinstance(sound_design, str) or sound_design not in SOUND_DESIGNS:
         raise ValueError(
-            f"sound_design={sound_design!r} is not one of {list(SOUND_DESIGNS)}: 'fixed' (default) keeps "
-            f"each event's sound across resets (drawn again when reset gets a seed), 'per_level' draws "
-            f"new sounds at every reset"
+            f"sound_design={sound_design!r} is not one of {list(SOUND_DESIGNS)}: 'shared' (default) gives "
+            f"every env of the game the sounds of sound_seed, 'per_seed' draws each env's sounds from its "
+            f"seed and keeps them across resets, 'per_level' draws new sounds at every reset"
         )
+    if not isinstance(sound_seed, (int, np.integer)) or isinstance(sound_seed, bool) or sound_seed < 0:
+        raise ValueError(f"sound_seed={sound_seed!r} must be an int >= 0 (the seed of the shared sound design)")
+
+
+def _sound_generators(design: str, fixed_level: bool, sound_seed: int, rngs: Sequence[np.random.Generator],
+                      sources: list[Any], envs: Sequence[int]) -> list[np.random.Generator | None] | None:
+    """The sound generator of each env to reset (``None`` in the list: keep its bank).
+
+    ``sources[i]`` remembers what env ``i``'s bank was drawn from (updated here): ``"shared"`` or
+    the ``np_random`` it belongs to. ``None`` (no list): the level generator draws the sounds.
+    """
+    if fixed_level or design == "per_level":
+        return None
+    out: list[np.random.Generator | None] = []
+    for i in envs:
+        if design == "shared":
+            fresh = sources[i] != "shared"
+            source, make = "shared", lambda: np.random.default_rng(np.random.SeedSequence(sound_seed, spawn_key=(_SOUND_KEY,)))
+        else:
+            fresh = rngs[i] is not sources[i]
+            source, make = rngs[i], lambda i=i: _sound_rng(rngs[i])
+        out.append(make() if fresh else None)
+        sources[i] = source
+    return out
 
 
 def _sound_rng(rng: np.random.Generator) -> np.random.Generator:
-    """The generator of the fixed sound design that belongs to an env's ``np_random``.
+    """The generator of the per-seed sound design that belongs to an env's ``np_random``.
 
     A child of the generator's seed sequence (for ``reset(seed=s)``: ``SeedSequence(s,
     spawn_key=(_SOUND_KEY,))``); ``rng`` itself does not advance.
@@ -810,8 +840,11 @@ class ArcadeEnv(gym.Env):
         sample_rate: audio samples per second (default 16,000; the window is 64 ms).
         fixed_level: draw the same level, palette and sounds at every reset.
         level_seed: the seed of that fixed level.
-        sound_design: ``"fixed"`` (default): each event's sound is drawn when a seed is given (or
-            at the first reset) and kept across resets; ``"per_level"``: drawn again at every reset.
+        sound_design: ``"shared"`` (default): every env of the game plays the sounds of
+            ``sound_seed``; ``"per_seed"``: each env's sounds are drawn from its seed (when a seed
+            is given, or at the first reset) and kept across resets; ``"per_level"``: drawn again
+            at every reset.
+        sound_seed: the seed of the shared sound design (default 0).
         incongruity: probability in [0, 1] that an event occurrence sounds like another of the
             game's sounds (default 0).
         sound_dropout: probability in [0, 1] that an event occurrence makes no sound (default 0;
@@ -845,14 +878,15 @@ class ArcadeEnv(gym.Env):
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
         level_seed: int = 0,
-        sound_design: str = "fixed",
+        sound_design: str = "shared",
+        sound_seed: int = 0,
         incongruity: float = 0.0,
         sound_dropout: float = 0.0,
         **options: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not supported; use None or 'rgb_array'")
-        _check_level_args(fixed_level, level_seed, sound_design)
+        _check_level_args(fixed_level, level_seed, sound_design, sound_seed)
         self.game = self.game_class(
             1,
             image_size=resolve_image_size(image_size, size, type(self).__name__),
@@ -865,9 +899,9 @@ class ArcadeEnv(gym.Env):
         self.render_mode = render_mode
         self.fixed_level = bool(fixed_level)
         self.level_seed = int(level_seed)
-        self.sound_design = sound_design
+        self.sound_design, self.sound_seed = sound_design, int(sound_seed)
         self._perturb = self.game._perturb
-        self._sound_source: np.random.Generator | None = None  # the np_random the bank was drawn for
+        self._sound_src: list[Any] = [None]  # what the bank was drawn from (see _sound_generators)
         self.observation_space = self.game.single_observation_space()
         self.action_space = spaces.Discrete(len(self.game_class.actions))
         self._n_actions = len(self.game_class.actions)
@@ -879,11 +913,7 @@ class ArcadeEnv(gym.Env):
         _check_options(type(self).__name__, options, ())
         rng = self.np_random
         self.game.rngs[0] = rng
-        sounds = None
-        if self.sound_design == "fixed" and not self.fixed_level:
-            sounds = [None]  # keep the bank, unless np_random is new (a seed, the first reset)
-            if rng is not self._sound_source:
-                sounds, self._sound_source = [_sound_rng(rng)], rng
+        sounds = _sound_generators(self.sound_design, self.fixed_level, self.sound_seed, [rng], self._sound_src, [0])
         self.game.reset_envs([0], [_level_rng(self.fixed_level, self.level_seed, rng)], sounds)
         self._needs_reset = False
         obs = self.game.observe()
@@ -992,7 +1022,8 @@ class ArcadeVectorEnv(VectorEnv):
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
         level_seed: int = 0,
-        sound_design: str = "fixed",
+        sound_design: str = "shared",
+        sound_seed: int = 0,
         incongruity: float = 0.0,
         sound_dropout: float = 0.0,
         **options: Any,
@@ -1005,7 +1036,7 @@ class ArcadeVectorEnv(VectorEnv):
             raise ValueError(
                 f"autoreset_mode={autoreset_mode!r} is not one of {[m.value for m in AutoresetMode]}"
             ) from None
-        _check_level_args(fixed_level, level_seed, sound_design)
+        _check_level_args(fixed_level, level_seed, sound_design, sound_seed)
         self.game = self.game_class(
             num_envs,
             image_size=resolve_image_size(image_size, size, type(self).__name__),
@@ -1020,14 +1051,14 @@ class ArcadeVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.fixed_level = bool(fixed_level)
         self.level_seed = int(level_seed)
-        self.sound_design = sound_design
+        self.sound_design, self.sound_seed = sound_design, int(sound_seed)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.single_observation_space = self.game.single_observation_space()
         self.single_action_space = spaces.Discrete(len(self.game_class.actions))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator] | None = None
-        self._sound_src: list[np.random.Generator | None] = [None] * self.num_envs  # see ArcadeEnv.reset
+        self._sound_src: list[Any] = [None] * self.num_envs  # see _sound_generators
         self._autoreset = np.zeros(self.num_envs, bool)
         self._all = np.ones(self.num_envs, bool)
         self._needs_reset = True
@@ -1065,16 +1096,8 @@ class ArcadeVectorEnv(VectorEnv):
 
     def _reset_envs(self, envs: np.ndarray) -> None:
         assert self._rngs is not None
-        sounds = None
-        if self.sound_design == "fixed" and not self.fixed_level:
-            sounds = []
-            for i in envs:
-                rng = self._rngs[i]
-                if rng is self._sound_src[i]:
-                    sounds.append(None)  # kept: no new seed since the bank was drawn
-                else:
-                    sounds.append(_sound_rng(rng))
-                    self._sound_src[i] = rng
+        sounds = _sound_generators(self.sound_design, self.fixed_level, self.sound_seed, self._rngs,
+                                   self._sound_src, envs.tolist())
         self.game.reset_envs(
             envs.tolist(),
             [_level_rng(self.fixed_level, self.level_seed, self._rngs[i]) for i in envs],

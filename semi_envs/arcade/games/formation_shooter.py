@@ -4,7 +4,7 @@ A formation of invaders marches sideways and steps down at the edges; every marc
 of sound, and the beat quickens as the formation thins out. The cannon fires one shot at a time,
 invaders drop bombs, procedurally shaped shields erode under both, and a bonus ship crosses the
 top now and then, with its own sound for as long as it flies. Every event has its own sound, drawn
-per seed (anew at each reset with ``sound_design="per_level"``).
+once for the game (per seed with ``sound_design="per_seed"``, anew at each reset with ``"per_level"``).
 
 Example:
     >>> import gymnasium as gym
@@ -66,8 +66,8 @@ class FormationShooterGame(ArcadeGame):
     below); march period 5-9 steps at full strength (the period shrinks in proportion to the
     invaders left, down to 1 step); bomb rate 0.03-0.08 per step, bomb speed 1-2 px per step;
     bonus-ship rate 0.002-0.006 per step and value 50-300; 3-4 shields 6-9 px wide with random
-    notches; cannon speed 1.5-2.5 px per step; sound design of every event (per seed unless
-    ``sound_design="per_level"``) (march: a low
+    notches; cannon speed 1.5-2.5 px per step; sound design of every event (once for the game unless
+    ``sound_design`` says otherwise) (march: a low
     square or tone 80-220 Hz; shoot: falling chirp; hit: noise burst; death: long noise or falling
     chirp; ufo: a sustained warbling loop; ufo_hit: rising chirp; shield: a soft click; wave: tone).
 

@@ -60,7 +60,7 @@ class LaneShooterGame(ArcadeGame):
     """Batch-native lane shooter (see the module docstring).
 
     Generation parameters drawn at each reset (per env): palette; every event's sound (per seed
-    unless ``sound_design="per_level"``; the engine hum is a sustained low tone or square wave, 60-220 Hz, gain 0.15-0.3; the others within the
+    drawn once for the game unless ``sound_design`` says otherwise; the engine hum is a sustained low tone or square wave, 60-220 Hz, gain 0.15-0.3; the others within the
     ranges of :attr:`sounds`); hop speed 0.20-0.34 beams/step; enemy speed 0.35-0.6 px/step at the
     horizon (faster as they come near); spawn rate ``r`` 0.02-0.05 per slot and step (when an enemy
     appears, the wait for the next is drawn uniform in ``[1, 1 + 2 / (3 r)]`` steps), the first after

@@ -3,7 +3,7 @@
 The player eats pellets in a 15 x 15 cell maze while 2-4 chasers hunt it. Power pellets make the
 chasers edible for a while, a fruit appears twice per maze, touching a chaser costs a life, and an
 eaten maze is replaced by a new one. Every event has its own sound, drawn
-per seed (anew at each reset with ``sound_design="per_level"``).
+once for the game (per seed with ``sound_design="per_seed"``, anew at each reset with ``"per_level"``).
 
 Example:
     >>> import gymnasium as gym

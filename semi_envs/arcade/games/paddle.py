@@ -42,8 +42,8 @@ WALL, PADDLE, BALL_C, BRICK0 = 1, 2, 3, 4
 class PaddleGame(ArcadeGame):
     """Batch-native Breakout-like game (see the module docstring).
 
-    Generation parameters drawn at each reset (per env): palette; the click (per seed unless
-    ``sound_design="per_level"``; kind ``click`` or a
+    Generation parameters drawn at each reset (per env): palette; the click (once for the game unless
+    ``sound_design`` says otherwise; kind ``click`` or a
     very short ``noise`` burst, 500-6000 Hz, 2-12 ms, gain 0.3-0.7); brick rows 3-``max_rows`` at a
     row offset 0-2, holes with probability 0-0.3 (mirror-symmetric layouts half the time); points per
     row (1, 3, 5, 7 from the bottom pair upwards); paddle width 8-12 px; paddle speed 2-3 px/step;

@@ -9,8 +9,8 @@ does not explore never sees a reward.
 
 Sounds mark what matters for exploration: **every room has its own tune** (played on entering
 it), and picking up a key, unlocking a door, bumping into a locked door without its key and
-reaching the treasure each have their own sound, all drawn per seed (anew at each reset with
-``sound_design="per_level"``). Walking is silent.
+reaching the treasure each have their own sound, all drawn once for the game (see
+``sound_design``). Walking is silent.
 
 Example:
     >>> env = RoomsEnv()  # or gymnasium.make("SEMI/Rooms-AV-v0") after ``import semi_envs``
@@ -61,7 +61,7 @@ class RoomsGame(ArcadeGame):
     """Batch-native multi-room exploration (see the module docstring).
 
     Generation parameters drawn at each reset (per env): palette (walls, player, treasure, keys)
-    and a dark floor colour per room; every sound (per seed unless ``sound_design="per_level"``;
+    and a dark floor colour per room; every sound (one design for the game unless ``sound_design`` says otherwise;
     nine room tunes, tones of 1-5 partials at
     200-1600 Hz, and the key, door, locked and treasure sounds within the ranges of :attr:`sounds`);
     the grid (2 to ``max_side`` rooms a side, rows and columns drawn apart); the doorways (a random

@@ -6,7 +6,7 @@ drop bombs. A bomb that reaches a building damages it; one that hits the cannon 
 Clearing a wave pays a bonus for every building storey still standing, and the next wave comes
 faster. The game ends when the lives are gone or every building has fallen.
 
-Every event has its own sound, drawn per seed (see ``sound_design``): firing, a raider destroyed, a bomb dropped,
+Every event has its own sound, drawn once for the game (see ``sound_design``): firing, a raider destroyed, a bomb dropped,
 a building damaged, a building destroyed, the cannon destroyed, a new wave. A step without an
 event is silent.
 
@@ -83,7 +83,7 @@ class WaveShooterGame(ArcadeGame):
     """Batch-native wave shooter (see the module docstring).
 
     Generation parameters drawn at each reset (per env): palette; every event's sound (per seed
-    unless ``sound_design="per_level"``; kinds,
+    drawn once for the game unless ``sound_design`` says otherwise; kinds,
     pitch, sweep, duration and gain within the ranges of :attr:`sounds`); 2-``max_buildings``
     buildings, 5-9 px wide, at random non-overlapping places, each with 2-4 storeys; raider speed
     0.5-0.9 px/step; bomb rate ``r`` 0.010-0.025 per raider and step (when a bomb falls, the wait
