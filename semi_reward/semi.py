@@ -129,8 +129,9 @@ components in ``score`` stay raw. ``balance_terms=False`` gives the paper's sum 
 *Training schedule.* The paper trains its alignment predictor inside the PPO loop, i.e. several
 epochs over every rollout. One minibatch per 256 new transitions (replay ratio 1, the base
 class's default) left the encoders near chance on most games: measured with the reward probe
-(``semi-probe``, 10k random steps, FormationShooter with ``incongruity=0.2``): held-out alignment
-1.8x chance at 1 minibatch a round, 24x at 2, 28x at 4, 35x at 8; AUC of incongruent vs congruent
+(``semi-probe``, 10k random steps, FormationShooter with ``incongruity=0.2`` and one sound design
+per env seed, ``benchmarks/RESULTS.md``): held-out alignment
+2x chance at 1 minibatch a round, 24x at 2, 28x at 4, 35x at 8; AUC of incongruent vs congruent
 event steps 0.73 (no learning: only the rarity of sounds), 0.56, 0.67, 0.73. Four minibatches a
 round is the largest that keeps SB3 PPO's wall time within 1.5x with SEMI on
 (``benchmarks/bench_wrapper_overhead.py``).
