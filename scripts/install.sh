@@ -28,5 +28,5 @@ PY="$VENV/bin/python"
 "$PY" -m pip install -q --upgrade pip >/dev/null
 # The CPU wheel first: any other torch requirement would pull a multi-GB CUDA build.
 "$PY" -m pip install -q torch==2.13.0
-"$PY" -m pip install -q -e ".[all,test,lint]"
+"$PY" -m pip install -q -e ".[all,test,lint,torchrl,skrl]"  # torchrl, skrl: their integration tests
 echo "[install] done: $("$PY" -c 'import torch, gymnasium, mujoco; print("torch", torch.__version__, "gymnasium", gymnasium.__version__, "mujoco", mujoco.__version__)')"
