@@ -112,6 +112,25 @@ def test_score_shapes(b, m, use_action, action):
     assert semi.observe(obs, acts, obs) is None  # learning_starts not reached
 
 
+def grid_semi():
+    """SEMI in the vector wrapper over 8 GridAVs; ``play(n)`` steps n times with a cell-dependent policy
+    (the action is the cell's index mod 5, 70% of the time)."""
+    envs = gym.vector.SyncVectorEnv([GridAV for _ in range(8)])
+    semi = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata,
+                feature_dim=32, batch_size=64, learning_starts=64, train_freq=16, buffer_size=2000,
+                sync_every=256, seed=0)
+    wrapped = VectorIntrinsicRewardWrapper(envs, semi)
+    state = {"info": wrapped.reset(seed=0)[1], "rng": np.random.default_rng(0)}
+
+    def play(steps):
+        rng = state["rng"]
+        for _ in range(steps):
+            acts = np.where(rng.random(8) < 0.7, state["info"]["cell"] % 5, rng.integers(0, 5, 8))
+            state["info"] = wrapped.step(acts)[4]
+
+    return semi, wrapped, play
+
+
 def test_learning_planted_incongruent_states_score_higher():
     """Online training through the vector wrapper; incongruent (planted) cells end up scoring higher.
 
@@ -119,20 +138,12 @@ def test_learning_planted_incongruent_states_score_higher():
     from every modality; in planted cells the sound and position name another cell, so the subsets
     of modalities suggest different actions (action incongruity) and do not align (perceptual).
     """
-    envs = gym.vector.SyncVectorEnv([GridAV for _ in range(8)])
-    semi = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata,
-                feature_dim=32, batch_size=64, learning_starts=64, train_freq=16, buffer_size=2000,
-                sync_every=256, seed=0)
-    wrapped = VectorIntrinsicRewardWrapper(envs, semi)
-    _, info = wrapped.reset(seed=0)
-    rng = np.random.default_rng(0)
+    semi, wrapped, play = grid_semi()
     probe_cells = np.repeat(np.arange(CELLS), 8)
     probe = grid_batch(probe_cells, seed=1)
     planted = np.isin(probe_cells, [5, 10])
     before = semi.score(None, None, probe)
-    for _ in range(200):
-        acts = np.where(rng.random(8) < 0.7, info["cell"] % 5, rng.integers(0, 5, 8))
-        _, _, _, _, info = wrapped.step(acts)
+    play(200)
     m = wrapped.metrics
     assert m["semi/updates"] >= 90
     assert m["semi/alignment_accuracy"] > 5 * m["semi/alignment_chance"]
@@ -448,23 +459,16 @@ def test_rare_sounds_score_above_common_silence_only_without_false_negatives(neg
 def test_action_term_is_balanced_against_the_perceptual_term():
     """r^a (a variance of probabilities, ~1e-3) would vanish next to r^p (~5) in r^p + gamma r^a;
     each is divided by its running scale first, so gamma = 1 weighs them alike."""
-    envs = gym.vector.SyncVectorEnv([GridAV for _ in range(8)])
-    semi = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata,
-                feature_dim=32, batch_size=64, learning_starts=64, train_freq=16, buffer_size=2000,
-                sync_every=256, seed=0)
-    wrapped = VectorIntrinsicRewardWrapper(envs, semi)
-    _, info = wrapped.reset(seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(100):
-        acts = np.where(rng.random(8) < 0.7, info["cell"] % 5, rng.integers(0, 5, 8))
-        _, _, _, _, info = wrapped.step(acts)
+    semi, _, play = grid_semi()
+    play(100)
     out = semi.score(None, None, grid_batch(np.repeat(np.arange(CELLS), 4), seed=3))
     scale = semi.nets["term_scale"].scale.numpy()
     assert out["action"].mean() < 0.01 * out["perceptual"].mean()  # raw scales far apart
     np.testing.assert_allclose(out["total"], out["perceptual"] / scale[0] + out["action"] / scale[1], rtol=1e-5)
     spread_p, spread_a = np.std(out["perceptual"] / scale[0]), np.std(out["action"] / scale[1])
     assert 0.2 < spread_a / spread_p < 5
-    raw = SEMI(envs.single_observation_space, envs.single_action_space, metadata=GridAV.metadata, balance_terms=False)
+    env = GridAV()
+    raw = SEMI(env.observation_space, env.action_space, metadata=GridAV.metadata, balance_terms=False)
     assert "term_scale" not in raw.nets or not raw.balance_terms
 
 
