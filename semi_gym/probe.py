@@ -354,7 +354,7 @@ def _alignment(reward: Any, heldout: Rollout) -> dict[str, float]:
 
     out: dict[str, float] = {}
     _, _, nxt, _ = heldout.transitions()
-    for name, _, term in reward.terms():
+    for _, _, term in reward.terms():
         if isinstance(term, SEMI):
             acc, chance = term.alignment_accuracy(nxt)
             out["alignment_accuracy"], out["alignment_chance"] = acc, chance

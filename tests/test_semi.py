@@ -16,7 +16,12 @@ from hypothesis import strategies as st
 
 from semi_reward import SEMI, IntrinsicReward, VectorIntrinsicRewardWrapper
 from semi_reward.fusion import fuse
-from semi_reward.semi import action_incongruity, false_negative_mask, perceptual_losses, perceptual_reward
+from semi_reward.semi import (
+    action_incongruity,
+    false_negative_mask,
+    perceptual_losses,
+    perceptual_reward,
+)
 
 SMALL = {"feature_dim": 16, "batch_size": 16, "learning_starts": 16, "train_freq": 16, "buffer_size": 500}
 
