@@ -133,8 +133,9 @@ class's default) left the encoders near chance on most games: measured with the 
 per env seed, ``benchmarks/RESULTS.md``): held-out alignment
 2x chance at 1 minibatch a round, 24x at 2, 28x at 4, 35x at 8; AUC of incongruent vs congruent
 event steps 0.73 (no learning: only the rarity of sounds), 0.56, 0.67, 0.73. Four minibatches a
-round is the largest that keeps SB3 PPO's wall time within 1.5x with SEMI on
-(``benchmarks/bench_wrapper_overhead.py``).
+round trains the encoders at about half the cost of eight; it makes SB3 PPO with SEMI 1.84x as
+slow as PPO alone with SB3's own epochs (``benchmarks/bench_wrapper_overhead.py``): lower
+``gradient_steps`` to trade learning for speed.
 
 Example:
     >>> import numpy as np
