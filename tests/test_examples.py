@@ -2,21 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import pytest
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from _examples import load_example
 
 
 def test_cleanrl_ppo_semi_handles_next_step_autoreset():
@@ -26,7 +16,7 @@ def test_cleanrl_ppo_semi_handles_next_step_autoreset():
     one NEXT_STEP reset step that consumes no action), so the second iteration (steps 65-128)
     ends two episodes per env and holds two invalid reset steps per env.
     """
-    example = _load("cleanrl_ppo_semi")
+    example = load_example("cleanrl_ppo_semi")
     stats = example.main([
         "--env-id", "SEMI/Paddle-AV-v0", "--env-kwargs", json.dumps({"max_episode_steps": 40}),
         "--total-timesteps", "256", "--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2",
@@ -49,7 +39,7 @@ def test_cleanrl_agent_pi_r_matches_semi_contract():
 
     import semi_envs  # noqa: F401
 
-    example = _load("cleanrl_ppo_semi")
+    example = load_example("cleanrl_ppo_semi")
     env = gym.make("SEMI/Paddle-AV-v0")
     modalities = env.metadata["modalities"]
     agent = example.Agent(env.observation_space, env.action_space, modalities, 16, 0.25).eval()
@@ -65,7 +55,7 @@ def test_cleanrl_agent_pi_r_matches_semi_contract():
 
 def test_sb3_fetch_push_example(tmp_path):
     pytest.importorskip("stable_baselines3")
-    example = _load("sb3_fetch_push")
+    example = load_example("sb3_fetch_push")
     out = example.main(["--steps", "100", "--n-envs", "1", "--n-steps", "50", "--image-size", "32",
                         "--sync-every", "50", "--save", str(tmp_path)])
     assert out["iterations"] == 2.0

@@ -7,26 +7,15 @@ grad mode its caller is in. Each test is skipped when its library is not install
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from _examples import load_example
 
 
 @pytest.mark.torchrl
 @pytest.mark.parametrize("reward", ["semi", "rnd"])
 def test_torchrl_ppo_trains_through_the_reward_wrapper(reward):
     pytest.importorskip("torchrl")
-    stats = _load("torchrl_ppo_semi").main([
+    stats = load_example("torchrl_ppo_semi").main([
         "--env-id", "SEMI/Paddle-AV-v0", "--reward", reward, "--total-frames", "256",
         "--frames-per-batch", "128", "--epochs", "1", "--minibatch", "64", "--reward-batch", "32",
     ])
@@ -39,7 +28,7 @@ def test_torchrl_ppo_trains_through_the_reward_wrapper(reward):
 @pytest.mark.parametrize("reward", ["semi", "icm"])
 def test_skrl_ppo_trains_through_the_reward_wrapper(reward):
     pytest.importorskip("skrl")
-    stats = _load("skrl_ppo_semi").main([
+    stats = load_example("skrl_ppo_semi").main([
         "--env-id", "SEMI/Paddle-AV-v0", "--reward", reward, "--timesteps", "256", "--rollouts", "64",
         "--epochs", "1", "--mini-batches", "2", "--reward-batch", "32",
     ])
@@ -54,7 +43,7 @@ FETCH = ["--env-id", "SEMI/FetchPush-RGBD-v0", "--reward", "semi-pa", "--env-kwa
 @pytest.mark.torchrl
 def test_torchrl_ppo_on_fetch_box_actions():
     pytest.importorskip("torchrl")
-    stats = _load("torchrl_ppo_semi").main([
+    stats = load_example("torchrl_ppo_semi").main([
         *FETCH, "--total-frames", "256", "--frames-per-batch", "128", "--epochs", "1", "--minibatch", "64",
         "--reward-batch", "32",
     ])
@@ -65,7 +54,7 @@ def test_torchrl_ppo_on_fetch_box_actions():
 @pytest.mark.skrl
 def test_skrl_ppo_on_fetch_box_actions():
     pytest.importorskip("skrl")
-    stats = _load("skrl_ppo_semi").main([
+    stats = load_example("skrl_ppo_semi").main([
         *FETCH, "--timesteps", "256", "--rollouts", "64", "--epochs", "1", "--mini-batches", "2",
         "--reward-batch", "32",
     ])
