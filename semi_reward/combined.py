@@ -5,7 +5,7 @@ The SEMI paper combines its reward with curiosity and with disagreement ("Curios
 
 * its :meth:`~CombinedReward.terms` are its parts ``[(name, weight, reward)]``, so the wrappers
   (:mod:`semi_reward.wrappers`, :mod:`semi_reward.sb3`) normalize **each term on its own** (running
-  std of its forward-filtered returns) before the weighted sum, and report every component of
+  RMS of its forward-filtered returns) before the weighted sum, and report every component of
   every term as ``"<term>/<component>"`` in ``info["reward_components"]``;
 * :meth:`~CombinedReward.observe` feeds every part (each keeps its own buffer and schedule) after
   validating the batch for all of them, so a bad batch changes nothing;

@@ -86,7 +86,7 @@ class RunningMeanStd:
 
 
 class RewardNormalizer:
-    """Per-env forward-filtered, non-episodic discounted returns; reward / running std.
+    """Per-env forward-filtered, non-episodic discounted returns; reward / (1 - gamma) x their running RMS (or std).
 
     Args:
         num_envs: number of parallel envs (1 for a single env).

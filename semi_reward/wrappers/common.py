@@ -184,7 +184,7 @@ class RewardMixer:
         intrinsic_coef: weight of the (normalized) intrinsic reward.
         extrinsic_coef: weight of the env's reward (0: intrinsic only, the paper's main setting;
             1: the paper's beta).
-        normalize: divide each term by a running std of its discounted returns.
+        normalize: divide each term by a running scale of its discounted returns (RewardNormalizer).
         gamma: discount of the normalizer's return filter.
         train: train the reward and update the normalizers (``False``: evaluation).
         clip: optional clip of each normalized term.

@@ -58,7 +58,7 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
         intrinsic_coef: weight of ``r_int``.
         extrinsic_coef: weight of the env's reward (0 = intrinsic only, the paper's main setting;
             1 = the paper's beta).
-        normalize: normalize each term by the running std of its discounted returns.
+        normalize: normalize each term by a running scale of its discounted returns (RewardNormalizer).
         gamma: discount of that return filter.
         train: learn online; ``False`` freezes the reward and the normalizer (evaluation). Also a
             settable attribute.
