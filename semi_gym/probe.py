@@ -111,13 +111,12 @@ class Rollout:
     actions: np.ndarray
     valid: np.ndarray
     flags: dict[str, np.ndarray]
-    event_names: list[str]
 
     def split(self, t: int) -> tuple[Rollout, Rollout]:
         """The first ``t`` steps and the rest."""
         def part(s: slice, o: slice) -> Rollout:
             return Rollout({k: v[o] for k, v in self.obs.items()}, self.actions[s], self.valid[s],
-                           {k: v[s] for k, v in self.flags.items()}, self.event_names)
+                           {k: v[s] for k, v in self.flags.items()})
         return part(slice(0, t), slice(0, t + 1)), part(slice(t, None), slice(t, None))
 
     def stacked(self, k: int) -> Rollout:
@@ -134,7 +133,7 @@ class Rollout:
         times = np.maximum(np.arange(t_len)[:, None, None] - np.arange(k - 1, -1, -1)[None, None, :], start[:, :, None])
         envs = np.arange(b)[None, :, None]
         obs = {key: v[times, envs] for key, v in self.obs.items()}
-        return Rollout(obs, self.actions, self.valid, self.flags, self.event_names)
+        return Rollout(obs, self.actions, self.valid, self.flags)
 
     def transitions(self) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The valid transitions as flat batches: ``(obs, actions, next_obs, flags)``."""
@@ -191,7 +190,6 @@ def collect(env_id: str, steps: int, num_envs: int, seed: int, *, env_kwargs: Ma
             raise ValueError(f"--scripted needs a Fetch id with an object, not {env_id}")
         scripted_ep = rng.random(num_envs) < scripted
         phase = np.zeros((num_envs, 3))
-        event_names: list[str] = []
         resetting = np.zeros(num_envs, bool)
         for t in range(n_steps):
             act = np.asarray(vec.action_space.sample())
@@ -203,7 +201,7 @@ def collect(env_id: str, steps: int, num_envs: int, seed: int, *, env_kwargs: Ma
             nxt, _, term, trunc, info = vec.step(act)
             for k in keys:
                 obs[k][t + 1] = nxt[k]
-            _record_flags(flags, info, t, n_steps, num_envs, event_names)
+            _record_flags(flags, info, t, n_steps, num_envs)
             if audio_key is not None:
                 window = np.asarray(nxt[audio_key]).reshape(num_envs, -1, np.asarray(nxt[audio_key]).shape[-1])[:, -1]
                 flags.setdefault("audible", np.zeros((n_steps, num_envs), bool))[t] = np.abs(window).max(-1) > 0
@@ -214,11 +212,10 @@ def collect(env_id: str, steps: int, num_envs: int, seed: int, *, env_kwargs: Ma
                 phase[redraw] = rng.normal(0.0, 0.02, (redraw.size, 3))
     finally:
         vec.close()
-    return Rollout(obs, actions, valid, flags, event_names)
+    return Rollout(obs, actions, valid, flags)
 
 
-def _record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int, n_steps: int, num_envs: int,
-                  event_names: list[str]) -> None:
+def _record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int, n_steps: int, num_envs: int) -> None:
     def put(name: str, values: Any) -> None:
         flags.setdefault(name, np.zeros((n_steps, num_envs), bool))[t] = np.asarray(values, bool)
 
@@ -231,8 +228,6 @@ def _record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int,
         any_event = np.zeros(num_envs, bool)
         for i, names in enumerate(events):
             for name in names or ():
-                if name not in event_names:
-                    event_names.append(name)
                 flags.setdefault(f"event:{name}", np.zeros((n_steps, num_envs), bool))[t, i] = True
                 any_event[i] = True
         put("event", any_event)
@@ -336,8 +331,9 @@ def _train_online(reward: Any, train: Rollout, num_envs: int) -> float:
     return time.perf_counter() - start
 
 
-def _score_heldout(reward: Any, heldout: Rollout, chunk: int = 256) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    obs, actions, nxt, flags = heldout.transitions()
+def _score_heldout(reward: Any, obs: Mapping[str, np.ndarray], actions: np.ndarray, nxt: Mapping[str, np.ndarray],
+                   chunk: int = 256) -> dict[str, np.ndarray]:
+    """The frozen reward's components on flat batches of transitions, in chunks."""
     n = len(actions)
     parts: dict[str, list[np.ndarray]] = {}
     for s in range(0, n, chunk):
@@ -345,15 +341,14 @@ def _score_heldout(reward: Any, heldout: Rollout, chunk: int = 256) -> tuple[dic
         out = reward.score({k: v[sl] for k, v in obs.items()}, actions[sl], {k: v[sl] for k, v in nxt.items()})
         for k, v in out.items():
             parts.setdefault(k, []).append(v)
-    return {k: np.concatenate(v) for k, v in parts.items()}, flags
+    return {k: np.concatenate(v) for k, v in parts.items()}
 
 
-def _alignment(reward: Any, heldout: Rollout) -> dict[str, float]:
-    """SEMI terms: held-out alignment accuracy (mean over terms) in batches of ``batch_size``."""
+def _alignment(reward: Any, nxt: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """Held-out alignment accuracy of the reward's SEMI term (the last one, if several), in batches of ``batch_size``."""
     from semi_reward import SEMI
 
     out: dict[str, float] = {}
-    _, _, nxt, _ = heldout.transitions()
     for _, _, term in reward.terms():
         if isinstance(term, SEMI):
             acc, chance = term.alignment_accuracy(nxt)
@@ -370,18 +365,18 @@ def probe_one(config: ProbeConfig, spec: str, seed: int, train: Rollout, heldout
     reward = make_reward(spec, *spaces_, metadata=env_meta, seed=seed, **config.reward_kwargs)
     train_s = _train_online(reward, train, config.num_envs)
     start = time.perf_counter()
-    scores, flags = _score_heldout(reward, heldout)
+    obs, actions, nxt, flags = heldout.transitions()
+    scores = _score_heldout(reward, obs, actions, nxt)
     score_s = time.perf_counter() - start
     audio = next((k for k, kind in (env_meta.get("modalities") or {}).items() if kind == "audio"), None)
     sounds = None
     if audio is not None:
-        _, _, nxt, _ = heldout.transitions()
         window = nxt[audio].reshape(len(nxt[audio]), -1, nxt[audio].shape[-1])[:, -1]
         sounds = np.unique(window, axis=0, return_inverse=True)[1].reshape(-1)
     updates = sum(term.num_updates for _, _, term in reward.terms())
     run = {"env": config.env, "reward": spec, "seed": seed, "train_transitions": int(train.valid.sum()),
            "heldout_transitions": int(heldout.valid.sum()), "gradient_steps": int(updates),
-           "train_seconds": round(train_s, 2), "score_seconds": round(score_s, 2), **_alignment(reward, heldout)}
+           "train_seconds": round(train_s, 2), "score_seconds": round(score_s, 2), **_alignment(reward, nxt)}
     rows = [{"env": config.env, "reward": spec, "seed": seed, **r} for r in compare(scores, flags, sounds)]
     return rows, run
 
