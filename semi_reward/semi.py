@@ -482,7 +482,8 @@ class SEMI(IntrinsicReward):
                 f"negatives must be one of {NEGATIVES} ('distinct': duplicates of the positive or of the "
                 f"anchor leave Eq. 2's denominator; 'literal': the formula as printed), got {negatives!r}"
             )
-        if not (isinstance(action_weight, (int, float)) and np.isfinite(action_weight) and action_weight >= 0):
+        if isinstance(action_weight, bool) or not (isinstance(action_weight, (int, float, np.integer, np.floating))
+                                                    and np.isfinite(action_weight) and action_weight >= 0):
             raise ValueError(f"action_weight (the paper's gamma) must be a finite number >= 0, got {action_weight!r}")
         require_int("sync_every", sync_every, 1)
         self.use_action = bool(use_action)
