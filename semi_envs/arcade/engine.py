@@ -803,13 +803,14 @@ def _sound_generators(design: str, fixed_level: bool, sound_seed: int, rngs: Seq
         return None
     out: list[np.random.Generator | None] = []
     for i in envs:
-        if design == "shared":
-            fresh = sources[i] != "shared"
-            source, make = "shared", lambda: np.random.default_rng(np.random.SeedSequence(sound_seed, spawn_key=(_SOUND_KEY,)))
+        source = "shared" if design == "shared" else rngs[i]
+        drawn = sources[i] == "shared" if design == "shared" else sources[i] is source
+        if drawn:  # the bank was drawn from this source already: keep it
+            out.append(None)
+        elif design == "shared":
+            out.append(np.random.default_rng(np.random.SeedSequence(sound_seed, spawn_key=(_SOUND_KEY,))))
         else:
-            fresh = rngs[i] is not sources[i]
-            source, make = rngs[i], lambda i=i: _sound_rng(rngs[i])
-        out.append(make() if fresh else None)
+            out.append(_sound_rng(rngs[i]))
         sources[i] = source
     return out
 
