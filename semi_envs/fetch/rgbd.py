@@ -153,7 +153,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         task: one of ``"reach"``, ``"push"``, ``"pick_and_place"``, ``"slide"``, ``"push3"``.
         reward_type: ``"sparse"`` or ``"dense"``.
         image_size: ``int`` or ``(height, width)`` of the observation images. Default 64 (the
-            scene is geometry-bound, so 84 costs little more; see the README benchmark).
+            scene is geometry-bound, so 84 costs little more; see benchmarks/RESULTS.md).
         camera: a camera of the scene. The default (``None``) is ``"external_camera_0"``, which
             looks down at the table and sees gripper, object(s) and goal, except for Slide, whose
             long table needs ``"semi_slide_camera"`` (added by this package; see
