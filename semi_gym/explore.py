@@ -92,6 +92,9 @@ class ExploreConfig:
     reward_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     modalities: dict[str, str] | None = None
     vec: str = "dummy"
+    backend: str = "sb3"
+    num_env_runners: int = 1
+    num_envs_per_runner: int | None = None
     seed: int = 0
     device: str = "cpu"
     out: str | None = None
@@ -106,6 +109,10 @@ class ExploreConfig:
         for name in positive:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(self, name)}.")
+        if self.backend not in ("sb3", "rllib"):
+            raise ValueError(f"--backend must be 'sb3' or 'rllib', got {self.backend!r}.")
+        if self.num_env_runners < 0 or (self.num_envs_per_runner is not None and self.num_envs_per_runner < 1):
+            raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
         if self.vec not in ("dummy", "subproc"):
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
         for name in ("intrinsic_coef", "extrinsic_coef", "learning_rate", "gamma", "ent_coef"):
@@ -483,6 +490,10 @@ def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, tit
 def run_explore(config: ExploreConfig) -> ExploreResult:
     """Train PPO with ``config.reward`` on ``config.env`` and write the outputs (see module doc)."""
     config.validate()
+    if config.backend == "rllib":
+        from semi_gym.rllib_backend import run_rllib
+
+        return run_rllib(config)
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
@@ -657,6 +668,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reward-kwargs", type=_json_dict, default={}, help="JSON object passed to the reward, e.g. '{\"batch_size\": 128}'")
     p.add_argument("--modalities", type=_modalities, default=None, help="override the env's modalities, e.g. rgb=image,depth=depth")
     p.add_argument("--vec", choices=("dummy", "subproc"), default=d.vec, help="SB3 vector env type")
+    p.add_argument("--backend", choices=("sb3", "rllib"), default=d.backend,
+                   help="training engine: Stable-Baselines3 PPO in this process, or Ray RLlib PPO on env runners")
+    p.add_argument("--num-env-runners", type=int, default=d.num_env_runners,
+                   help="RLlib env-runner processes (--backend rllib; 0 = step the envs in the driver)")
+    p.add_argument("--num-envs-per-runner", type=int, default=None,
+                   help="envs per RLlib env runner (--backend rllib; default --n-envs / max(1, --num-env-runners))")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the envs, the agent and the reward")
     p.add_argument("--device", default=d.device, help="torch device of the agent and the reward: cpu, cuda or auto")
     p.add_argument("--threads", type=int, default=d.threads,
