@@ -66,6 +66,9 @@ __all__ = [
 #: has almost nothing to learn from in a few thousand steps.)
 DEFAULT_ENV = "SEMI/FetchPush-RGBD-v0"
 DEFAULT_REWARD = "semi-pa"
+#: ``--reward`` values without a reward model: ``random`` (a uniform random policy, no training)
+#: and ``none`` (PPO on ``extrinsic_coef`` x the env's reward only; with 0, PPO on no reward at all).
+NO_LEARNED_REWARD = ("random", "none")
 
 
 @dataclasses.dataclass
@@ -102,6 +105,8 @@ class ExploreConfig:
     tensorboard: bool = False
     verbose: int = 1
     threads: int = 1
+    checkpoint_every: int = 0
+    resume: bool = False
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the bad option and the fix."""
@@ -120,7 +125,9 @@ class ExploreConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(self, name)}.")
         if self.intrinsic_coef < 0 or self.extrinsic_coef < 0:
             raise ValueError("--intrinsic-coef and --extrinsic-coef must be >= 0 (0 switches a term off).")
-        if self.intrinsic_coef == 0 and self.extrinsic_coef == 0:
+        if self.checkpoint_every < 0:
+            raise ValueError(f"--checkpoint-every must be >= 0 iterations (0: none), got {self.checkpoint_every}.")
+        if self.intrinsic_coef == 0 and self.extrinsic_coef == 0 and self.reward not in NO_LEARNED_REWARD:
             raise ValueError(
                 "--intrinsic-coef 0 and --extrinsic-coef 0: the agent would train on a reward of 0 at every step. "
                 "Fix: set --intrinsic-coef > 0 (exploration) or --extrinsic-coef > 0 (the env's reward)."
@@ -304,105 +311,6 @@ def _env_metadata(venv: Any) -> dict[str, Any]:
     return dict(meta or {})
 
 
-# -- callbacks -------------------------------------------------------------------------------
-
-
-def _callback_classes() -> Any:
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class ProgressBarCallback(BaseCallback):
-        """tqdm progress bar over environment steps (no ``rich`` needed)."""
-
-        def __init__(self, total: int) -> None:
-            super().__init__()
-            self.total = total
-            self.bar: Any = None
-
-        def _on_training_start(self) -> None:
-            from tqdm.auto import tqdm
-
-            self.bar = tqdm(total=self.total, unit="step", desc="semi-explore", dynamic_ncols=True, mininterval=1.0)
-
-        def _on_step(self) -> bool:
-            self.bar.update(self.training_env.num_envs)
-            return True
-
-        def _on_training_end(self) -> None:
-            self.bar.close()
-
-    class ExplorationCallback(BaseCallback):
-        """Per-iteration exploration metric, reward components and losses; rows for the CSV."""
-
-        def __init__(self, reward_logger: Any, write_row: Any, echo: Any) -> None:
-            super().__init__()
-            self.reward_logger = reward_logger
-            self.write_row = write_row
-            self.echo = echo
-            self.rows: list[dict[str, float]] = []
-            self.metric = "extrinsic_return"
-            self._touched: np.ndarray | None = None
-            self._ep_touched: list[float] = []
-            self._ep_returns: list[float] = []
-            self._ep_scores: list[float] = []
-            self._t0 = 0.0
-            self._iteration = 0
-            self._total_episodes = 0
-
-        def _on_training_start(self) -> None:
-            self._t0 = time.perf_counter()
-            self._touched = np.zeros(self.training_env.num_envs, dtype=bool)
-
-        def _on_step(self) -> bool:
-            infos = self.locals["infos"]
-            dones = self.locals["dones"]
-            assert self._touched is not None
-            for i, info in enumerate(infos):
-                if "interaction" in info:
-                    self.metric = "interaction_rate"
-                    self._touched[i] |= bool(np.any(info["interaction"]))
-                if dones[i]:
-                    episode = info.get("episode")
-                    if episode is not None:
-                        self._ep_returns.append(float(episode["r"]))
-                    if "score" in info:
-                        self._ep_scores.append(float(info["score"]))
-                    self._ep_touched.append(float(self._touched[i]))
-                    self._touched[i] = False
-            return True
-
-        def _on_rollout_end(self) -> None:
-            self._iteration += 1
-            n_eps = len(self._ep_returns) or len(self._ep_touched)
-            self._total_episodes += n_eps
-            row: dict[str, float] = {
-                "iteration": float(self._iteration),
-                "timesteps": float(self.num_timesteps),
-                "time_s": round(time.perf_counter() - self._t0, 3),
-                "episodes": float(n_eps),
-                "interaction_rate": float(np.mean(self._ep_touched)) if (self._ep_touched and self.metric == "interaction_rate") else math.nan,
-                "extrinsic_return": float(np.mean(self._ep_returns)) if self._ep_returns else math.nan,
-            }
-            if self._ep_scores:
-                row["score"] = float(np.mean(self._ep_scores))
-            row.update(self.reward_logger.last_values)
-            # PPO's losses of the previous update (SB3 records them in train(), after this hook).
-            for key, value in self.model.logger.name_to_value.items():
-                if key.startswith("train/"):
-                    row[key] = float(value)
-            self.rows.append(row)
-            self.write_row(self.rows)
-            metric_value = row[self.metric]
-            parts = [f"iter {self._iteration:3d}", f"steps {self.num_timesteps:7d}", f"eps {n_eps:3d}",
-                     f"{self.metric} {metric_value:.3f}"]
-            parts += [f"{k.split('/', 1)[1]} {v:.3g}" for k, v in row.items() if k.startswith("reward/")]
-            self.echo("  ".join(parts))
-            self._ep_touched.clear()
-            self._ep_returns.clear()
-            self._ep_scores.clear()
-
-    return ProgressBarCallback, ExplorationCallback
-
-
 # -- outputs ---------------------------------------------------------------------------------
 
 
@@ -488,33 +396,50 @@ def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, tit
 
 
 def run_explore(config: ExploreConfig) -> ExploreResult:
-    """Train PPO with ``config.reward`` on ``config.env`` and write the outputs (see module doc)."""
+    """Train PPO with ``config.reward`` on ``config.env`` and write the outputs (see module doc).
+
+    With ``config.checkpoint_every = k`` a checkpoint is written every ``k`` iterations
+    (:mod:`semi_gym.checkpoint`); with ``config.resume`` a run whose folder holds one continues
+    from it and finishes exactly as the uninterrupted run would have.
+    """
     config.validate()
     if config.backend == "rllib":
         from semi_gym.rllib_backend import run_rllib
 
         return run_rllib(config)
+    if config.reward == "random":
+        return run_random_policy(config)
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
 
+    from semi_gym.callbacks import ExplorationCallback, ProgressBarCallback
+    from semi_gym.checkpoint import CheckpointCallback, load_checkpoint, replay, restore_agent, save_checkpoint
+    from semi_gym.vec_wrappers import ActionRecorder
     from semi_reward.sb3.callbacks import PolicySyncCallback, RewardLoggerCallback
     from semi_reward.sb3.extractor import multimodal_policy_kwargs
 
     torch.set_num_threads(config.threads)
     echo = _echo(config)
+    out = config.out_dir()
+    settings = dataclasses.asdict(config)
+    resumed = load_checkpoint(out, settings) if config.resume else None
 
     venv = make_vec_env(config.env, config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs, vec=config.vec)
+    recorder = ActionRecorder(venv)
     try:
-        wrapped, reward, modalities = _build_reward_env(config, venv)
+        wrapped, reward, modalities = _build_reward_env(config, recorder)
+        if resumed is not None:
+            echo(f"semi-explore: resuming {out}/ at {resumed['num_timesteps']} steps (replaying "
+                 f"{len(resumed['actions'])} recorded env steps)")
+            replay(wrapped, recorder, resumed)
     except BaseException:
         venv.close()
         raise
     # only now, with env and reward built, is anything written
-    out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=2) + "\n")
+    (out / "config.json").write_text(json.dumps(settings, indent=2) + "\n")
 
     rollout = config.n_envs * config.n_steps
     model = PPO(
@@ -532,33 +457,80 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         device=config.device,
         verbose=0,
     )
+    if resumed is not None:
+        restore_agent(model, resumed)
     formats = ["csv"] + (["tensorboard"] if config.tensorboard else [])
     model.set_logger(configure(str(out / "sb3"), formats))
 
-    reward_logger = RewardLoggerCallback()
-    progress_cls, exploration_cls = _callback_classes()
-    exploration = exploration_cls(reward_logger, lambda rows: _write_csv(out / "progress.csv", rows), echo)
-    callbacks: list[Any] = [reward_logger, exploration]
-    has_policy_hook = any(callable(getattr(t, "set_policy", None)) for _, _, t in reward.terms())
-    if config.policy_sync and has_policy_hook:
-        callbacks.append(PolicySyncCallback(sync_every=config.sync_every, reward=reward))
+    reward_logger = RewardLoggerCallback() if reward is not None else None
+    exploration = ExplorationCallback(reward_logger, lambda rows: _write_csv(out / "progress.csv", rows), echo)
+    if resumed is not None:
+        exploration.restore(resumed["exploration"])
+    callbacks: list[Any] = [c for c in (reward_logger, exploration) if c is not None]
+    sync = None
+    if config.policy_sync and reward is not None and any(
+            callable(getattr(t, "set_policy", None)) for _, _, t in reward.terms()):
+        sync = PolicySyncCallback(sync_every=config.sync_every, reward=reward)
+        callbacks.append(sync)
+    callbacks.append(CheckpointCallback(
+        config.checkpoint_every, exploration=exploration, resumed=resumed, sync=sync,
+        save=lambda: save_checkpoint(out, model=model, env=wrapped if reward is not None else None,
+                                     recorder=recorder, exploration=exploration, sync=sync, config=settings)))
     if config.progress:
-        callbacks.append(progress_cls(config.steps))
+        callbacks.append(ProgressBarCallback(config.steps, initial=model.num_timesteps))
 
     echo(f"semi-explore: PPO on {config.env} with reward {config.reward!r} for {config.steps} steps "
          f"({config.n_envs} envs x {config.n_steps} steps per iteration); modalities {modalities}; output {out}/")
-    model.learn(total_timesteps=config.steps, callback=CallbackList(callbacks))
+    model.learn(total_timesteps=config.steps - model.num_timesteps, callback=CallbackList(callbacks),
+                reset_num_timesteps=resumed is None)
 
     files = {"csv": out / "progress.csv", "png": out / "curve.png", "agent": out / "agent.zip",
-             "reward": out / "reward.pt", "config": out / "config.json"}
+             "config": out / "config.json"}
     rows = exploration.rows
     plot_curve(rows, exploration.metric, files["png"], title=f"{config.env} - {config.reward}")
     model.save(files["agent"])
-    saver = getattr(wrapped, "save", None) or reward.save
-    saver(files["reward"])
+    if reward is not None:
+        files["reward"] = out / "reward.pt"
+        wrapped.save(files["reward"])
     wrapped.close()
     echo(f"wrote {', '.join(str(p) for p in files.values())}")
     return ExploreResult(rows=rows, metric=exploration.metric, out_dir=out, files=files, model=model, reward=reward)
+
+
+def run_random_policy(config: ExploreConfig) -> ExploreResult:
+    """The paper's sanity check: actions drawn uniformly from the action space, no learning.
+
+    Steps ``config.n_envs`` envs for ``config.steps`` steps and writes the same ``progress.csv``
+    rows as a PPO run (one row per ``n_envs * n_steps`` steps). It is cheap, so it does not
+    checkpoint: a rerun starts afresh and gives the same rows.
+    """
+    from semi_gym.callbacks import EpisodeTally, exploration_line
+
+    echo = _echo(config)
+    venv = make_vec_env(config.env, config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs, vec=config.vec)
+    out = config.out_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=2) + "\n")
+    venv.action_space.seed(config.seed)
+    tally = EpisodeTally(venv.num_envs)
+    rows: list[dict[str, float]] = []
+    t0 = time.perf_counter()
+    echo(f"semi-explore: uniform random policy on {config.env} for {config.steps} steps; output {out}/")
+    venv.reset()
+    steps = 0
+    while steps < config.steps:
+        for _ in range(config.n_steps):
+            actions = np.stack([venv.action_space.sample() for _ in range(venv.num_envs)])
+            _, _, dones, infos = venv.step(actions)
+            tally.update(infos, dones)
+        steps += venv.num_envs * config.n_steps
+        rows.append(tally.pop_row(len(rows) + 1, steps, time.perf_counter() - t0))
+        _write_csv(out / "progress.csv", rows)
+        echo(exploration_line(rows[-1], tally.metric))
+    venv.close()
+    files = {"csv": out / "progress.csv", "png": out / "curve.png", "config": out / "config.json"}
+    plot_curve(rows, tally.metric, files["png"], title=f"{config.env} - random policy")
+    return ExploreResult(rows=rows, metric=tally.metric, out_dir=out, files=files)
 
 
 def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[str, str]]:
@@ -575,6 +547,10 @@ def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[
         )
     metadata = _env_metadata(venv)
     modalities = resolve_modalities(venv.observation_space, modalities=config.modalities, metadata=metadata)
+    if config.reward == "none":
+        from semi_gym.vec_wrappers import ScaledReward
+
+        return ScaledReward(venv, config.extrinsic_coef), None, modalities
     reward_kwargs = {"modalities": modalities, "feature_dim": config.feature_dim, "seed": config.seed,
                      "device": config.device, **config.reward_kwargs}
     try:
@@ -644,7 +620,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_HelpFormatter,
     )
     p.add_argument("--env", default=d.env, help="Gymnasium env id (SEMI/... or any Dict-observation env)")
-    p.add_argument("--reward", default=d.reward, help="reward spec, e.g. semi-pa, semi-p, icm, rnd, disagreement, 'semi-pa+disagreement'")
+    p.add_argument("--reward", default=d.reward, help="reward spec, e.g. semi-pa, semi-p, icm, rnd, disagreement, "
+                   "'semi-pa+disagreement'; 'none' (PPO on --extrinsic-coef x the env's reward only) or 'random' "
+                   "(a uniform random policy)")
     p.add_argument("--steps", type=int, default=d.steps, help="total environment steps (all envs)")
     p.add_argument("--n-envs", type=int, default=d.n_envs, help="envs stepping together (SB3 VecEnv)")
     p.add_argument("--n-steps", type=int, default=d.n_steps, help="PPO rollout length per env (one iteration = n_envs*n_steps)")
@@ -678,6 +656,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=d.device, help="torch device of the agent and the reward: cpu, cuda or auto")
     p.add_argument("--threads", type=int, default=d.threads,
                    help="torch threads in this process (1 avoids oversubscription with envs on the same cores)")
+    p.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every,
+                   help="write a checkpoint every N iterations into <out>/checkpoint (0: none)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from <out>/checkpoint when there is one (the run finishes as it would have uninterrupted)")
     p.add_argument("--out", default=None, help="output folder (default runs/<env>_<reward>_s<seed>)")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar (default: a tqdm bar)")
     p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs to <out>/sb3 (needs the tensorboard package)")

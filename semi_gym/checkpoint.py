@@ -1,0 +1,211 @@
+"""Checkpoints of a ``semi-explore`` run, so that an interrupted run resumes where it stopped.
+
+A checkpoint is taken at an iteration boundary (after PPO's update, before the next rollout) and
+holds what the next iterations depend on: the agent's parameters and optimizer, the reward model
+with its optimizer, replay buffer, RNG and normalizers, SEMI's lagged policy pi_r, the global RNG
+states (torch, numpy, random), SB3's counters, the progress rows and the episodes in progress.
+
+The envs' own state (MuJoCo, game state, TimeLimit counters, ``VecMonitor``'s episode sums) is
+not pickled: it is rebuilt by **replaying** the recorded actions from the seeded reset, which is
+exact because every ``SEMI/`` env is deterministic under ``reset(seed=...)``; the replayed
+observation is compared with the saved one, and a mismatch (an env that is not deterministic)
+raises instead of resuming into a different run. Replaying costs one env step (and one reward
+scoring, without training) per recorded step.
+
+Files, in ``<run>/checkpoint/``: ``state.pt`` (counters, RNG, rows, actions), ``agent.pt``
+(``model.get_parameters()``), ``reward.pt`` (the wrapper's file with the replay buffer). They are
+written to ``checkpoint.tmp/`` and swapped in, so a kill while writing leaves the previous one.
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+
+from semi_gym.vec_wrappers import ActionRecorder
+
+__all__ = ["CheckpointCallback", "checkpoint_dir", "load_checkpoint", "replay", "restore_agent", "save_checkpoint"]
+
+_FORMAT = 1
+
+
+def checkpoint_dir(out: Path) -> Path:
+    """``<out>/checkpoint``: the run's latest checkpoint."""
+    return Path(out) / "checkpoint"
+
+
+def _copy_obs(obs: Any) -> Any:
+    if isinstance(obs, Mapping):
+        return {k: np.array(v, copy=True) for k, v in obs.items()}
+    return np.array(obs, copy=True)
+
+
+def _obs_equal(a: Any, b: Any) -> bool:
+    if isinstance(a, Mapping):
+        return isinstance(b, Mapping) and set(a) == set(b) and all(np.array_equal(a[k], b[k]) for k in a)
+    return np.array_equal(a, b)
+
+
+def save_checkpoint(out: Path, *, model: Any, env: Any, recorder: ActionRecorder, exploration: Any,
+                    sync: Any, config: Mapping[str, Any]) -> Path:
+    """Write the run's checkpoint (atomically replacing the previous one) and return its folder."""
+    final = checkpoint_dir(out)
+    tmp, old = final.with_name("checkpoint.tmp"), final.with_name("checkpoint.old")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    state = {
+        "format": _FORMAT,
+        "config": dict(config),
+        "num_timesteps": int(model.num_timesteps),
+        "n_updates": int(model._n_updates),
+        "episode_num": int(model._episode_num),
+        "ep_info_buffer": list(model.ep_info_buffer or []),
+        "ep_success_buffer": list(model.ep_success_buffer or []),
+        "last_obs": _copy_obs(model._last_obs),
+        "last_episode_starts": np.array(model._last_episode_starts, copy=True),
+        "train_log": {k: v for k, v in model.logger.name_to_value.items() if k.startswith("train/")},
+        "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()},
+        "actions": np.stack(recorder.actions) if recorder.actions else None,
+        "env_obs": _copy_obs(recorder.last_obs),
+        "exploration": exploration.state(),
+        "sync": None if sync is None or sync._copy is None else {
+            "copy": {k: v.detach().clone() for k, v in sync._copy.state_dict().items()},
+            "last_sync": int(sync._last_sync), "n_syncs": int(sync.n_syncs)},
+    }
+    torch.save(state, tmp / "state.pt")
+    torch.save(model.get_parameters(), tmp / "agent.pt")
+    if callable(getattr(env, "save", None)):
+        env.save(tmp / "reward.pt", include_buffer=True)
+    shutil.rmtree(old, ignore_errors=True)
+    if final.exists():
+        final.rename(old)
+    tmp.rename(final)
+    shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The run's checkpoint state, or ``None`` when there is none.
+
+    Raises:
+        ValueError: if the checkpoint was written by a run with another configuration (the fix:
+            delete the folder or rerun with the same options).
+    """
+    folder = checkpoint_dir(out)
+    if not (folder / "state.pt").exists():
+        old = folder.with_name("checkpoint.old")  # killed between the two renames
+        if not (old / "state.pt").exists():
+            return None
+        folder = old
+    state = torch.load(folder / "state.pt", weights_only=False)
+    if state.get("format") != _FORMAT:
+        raise ValueError(f"{folder} holds a checkpoint of format {state.get('format')!r}, this version reads "
+                         f"{_FORMAT}. Fix: delete {folder} to start the run afresh.")
+    ignored = {"out", "progress", "verbose", "resume", "tensorboard"}
+    diff = sorted(k for k in set(state["config"]) | set(config) if k not in ignored
+                  and state["config"].get(k) != config.get(k))
+    if diff:
+        changes = ", ".join(f"{k}: {state['config'].get(k)!r} -> {config.get(k)!r}" for k in diff[:5])
+        raise ValueError(
+            f"{folder} was written by a run with other options ({changes}). Fix: rerun with the same "
+            f"options, or delete {folder} (or pass another --out) to start afresh."
+        )
+    state["folder"] = folder
+    return state
+
+
+def replay(env: Any, recorder: ActionRecorder, state: Mapping[str, Any]) -> None:
+    """Rebuild the envs' state by replaying the checkpoint's actions through ``env`` (not training).
+
+    ``env`` is the wrapper stack above ``recorder`` (the reward wrapper, if any): it scores the
+    replayed steps with training off, then its reward model, buffer and normalizers are loaded
+    from the checkpoint.
+
+    Raises:
+        RuntimeError: if the replayed observation differs from the saved one.
+    """
+    trainable = hasattr(env, "train") and not callable(env.train)
+    if trainable:
+        env.train = False
+    env.reset()
+    for actions in state["actions"] if state["actions"] is not None else ():
+        env.step(actions)
+    if not _obs_equal(recorder.last_obs, state["env_obs"]):
+        raise RuntimeError(
+            f"Replaying {len(state['actions'])} recorded steps did not reproduce the checkpoint's observation: "
+            "an env of this run is not deterministic under reset(seed=...), so it cannot resume exactly. "
+            f"Fix: delete {state['folder']} to rerun from the start."
+        )
+    recorder.actions = [a for a in state["actions"]] if state["actions"] is not None else []
+    if trainable:
+        env.load(state["folder"] / "reward.pt")
+        env.train = True
+
+
+def restore_agent(model: Any, state: Mapping[str, Any]) -> None:
+    """Load the agent's parameters, optimizer, counters and SB3's rollout position from a checkpoint."""
+    model.set_parameters(torch.load(state["folder"] / "agent.pt", weights_only=False), exact_match=True)
+    model.num_timesteps = int(state["num_timesteps"])
+    model._n_updates = int(state["n_updates"])
+    model._episode_num = int(state["episode_num"])
+    model._last_obs = _copy_obs(state["last_obs"])
+    model._last_episode_starts = np.array(state["last_episode_starts"], copy=True)
+    from collections import deque
+
+    model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=model._stats_window_size)
+
+
+class CheckpointCallback(BaseCallback):
+    """Checkpoints every ``every`` iterations; on a resumed run, restores what lives in callbacks.
+
+    Place it after :class:`semi_reward.sb3.PolicySyncCallback` (whose start-of-training copy of
+    the policy it overwrites with the saved pi_r) and after the :class:`ExplorationCallback`.
+
+    Args:
+        every: iterations between checkpoints (0: never).
+        save: called with no arguments to write a checkpoint.
+        resumed: the loaded checkpoint state when resuming, else ``None``.
+        sync: the run's ``PolicySyncCallback`` or ``None``.
+    """
+
+    def __init__(self, every: int, save: Any, exploration: Any, resumed: Mapping[str, Any] | None = None,
+                 sync: Any = None) -> None:
+        super().__init__()
+        self.every = int(every)
+        self.save = save
+        self.exploration = exploration
+        self.resumed = resumed
+        self.sync = sync
+        self._saved_at = len(resumed["exploration"]["rows"]) if resumed else 0
+
+    def _on_training_start(self) -> None:
+        state = self.resumed
+        if state is None:
+            return
+        if self.sync is not None and state["sync"] is not None:
+            self.sync._copy.load_state_dict(state["sync"]["copy"])
+            self.sync._last_sync = state["sync"]["last_sync"]
+            self.sync.n_syncs = state["sync"]["n_syncs"]
+        for key, value in state["train_log"].items():
+            self.model.logger.record(key, value)
+        rng = state["rng"]  # last, so nothing above draws from the restored streams
+        torch.set_rng_state(rng["torch"])
+        np.random.set_state(rng["numpy"])
+        random.setstate(rng["random"])
+
+    def _on_rollout_start(self) -> None:
+        done = len(self.exploration.rows)
+        if self.every and done and done % self.every == 0 and done != self._saved_at:
+            self.save()
+            self._saved_at = done
+
+    def _on_step(self) -> bool:
+        return True
