@@ -129,6 +129,7 @@ from __future__ import annotations
 
 import copy
 import warnings
+from collections import namedtuple
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -139,6 +140,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from semi_envs.arcade.kernels import Engine
 from semi_envs.arcade.audio import SoundRange, mix_event_major, mix_one, skip_sound, synthesize
 from semi_envs.arcade.raster import nearest_index, pack_rgb, random_palette
 
@@ -284,6 +286,11 @@ class ArcadeGame:
     start_lives: ClassVar[int] = 3
     sound_cap: ClassVar[int] = 3  # copies of one sound a step can hold (events sharing it pool)
     option_defaults: ClassVar[dict[str, Any]] = {}
+    state: ClassVar[dict[str, Any]] = {}  # the arrays the compiled rules see: name -> dtype or (shape, dtype)
+    _state_spec: ClassVar[dict[str, tuple[tuple[int, ...], np.dtype]]] = {}
+    State: ClassVar[type] = tuple
+    update_kernel: ClassVar[Any] = None
+    draw_kernel: ClassVar[Any] = None
 
     def __init__(
         self,
@@ -410,8 +417,43 @@ class ArcadeGame:
         self._block = np.zeros(_BLOCK)  # single env: the next numbers of its stream, drawn ahead
         self._bptr = _BLOCK
         self.active: np.ndarray | None = None
+        self._active = np.ones(B, bool)
+        self._request = np.zeros(B, np.int64)
+        for field, (shape, dtype) in self._state_spec.items():
+            setattr(self, field, self.zeros(*shape, dtype=dtype))
         self.allocate()
         self.make_views()
+        self._bind()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for name in ("update_kernel", "draw_kernel"):
+            kernel = cls.__dict__.get(name)
+            if kernel is not None and not isinstance(kernel, staticmethod):
+                setattr(cls, name, staticmethod(kernel))  # a compiled function, not a method
+        if "state" in cls.__dict__:
+            spec = {}
+            for field, decl in cls.state.items():
+                shape, dtype = ((), decl) if not isinstance(decl, tuple) else decl
+                spec[field] = ((shape,) if isinstance(shape, int) else tuple(shape), np.dtype(dtype))
+            cls._state_spec = spec
+            # A module-level-reachable class (by qualified name), so that pickles and numba's
+            # on-disk cache find it again in a new process.
+            cls.State = namedtuple(f"{cls.__name__}State", list(spec))
+            cls.State.__qualname__ = f"{cls.__qualname__}.State"
+            cls.State.__module__ = cls.__module__
+
+    def _bind(self) -> None:
+        """The namedtuples of arrays the compiled rules receive: ``e`` (engine) and ``s`` (game state)."""
+        self.e = Engine(self._rstate, self.counts, self.score, self.lives, self.steps, self.terminated,
+                        self._request, self.palettes, self._active)
+        self.s = self.State(*(getattr(self, f) for f in self.State._fields)) if self._state_spec else None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("e", None)
+        state.pop("s", None)
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         # Pickling copies views; re-create them so they track their base arrays again.
@@ -420,6 +462,7 @@ class ArcadeGame:
         self.bank = self._bank_eb.transpose(1, 0, 2)
         self._count_cols = {e: self.counts[:, k] for e, k in self.event_index.items()}
         self.make_views()
+        self._bind()
 
     # ------------------------------------------------------------------ hooks for games
     def make_views(self) -> None:
@@ -434,15 +477,30 @@ class ArcadeGame:
         """Draw env ``i``'s level from ``rng`` at reset (override). Palette and sounds are drawn already."""
 
     def update(self, actions: np.ndarray) -> None:
-        """Advance all envs one step given ``(B,)`` int actions (override; emit events, change score/lives)."""
-        raise NotImplementedError
+        """Advance all envs one step given ``(B,)`` int actions: the game's compiled ``update_kernel``.
+
+        Then :meth:`on_request` runs for every env whose kernel set ``e.request[i]``.
+        """
+        active = self._active
+        if self.active is not None:
+            active[:] = self.active
+        self.update_kernel(actions, self.e, self.s)
+        if self.active is not None:
+            active.fill(True)
+        req = self._request
+        if np.count_nonzero(req):
+            for i in np.flatnonzero(req).tolist():
+                code = int(req[i])
+                req[i] = 0
+                self.on_request(i, code, self.rngs[i])
+
+    def on_request(self, i: int, code: int, rng: np.random.Generator) -> None:
+        """Python work a kernel asked for in env ``i`` (``e.request[i] = code``), e.g. a new level from ``rng``."""
+        raise NotImplementedError(f"{type(self).__name__}'s kernel set request {code} but the game has no on_request")
 
     def draw(self, canvas: np.ndarray) -> None:
-        """Draw all envs into ``canvas``, a new uninitialised ``(B, h, w, 3)`` uint8 array (override).
-
-        Every pixel must be written (start with ``canvas[:] = self.background``).
-        """
-        raise NotImplementedError
+        """Draw all envs into ``canvas``, a new uninitialised ``(B, h, w, 3)`` uint8 array: ``draw_kernel``."""
+        self.draw_kernel(canvas, self.e, self.s)
 
     def update_one(self, action: int) -> None:
         """Advance the single game (``B = 1``) given a Python int action (override for speed).
