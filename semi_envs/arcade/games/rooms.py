@@ -26,11 +26,11 @@ from collections import deque
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
-from semi_envs.arcade.games._stamp import Stamp
-from semi_envs.arcade.raster import sprite
+from semi_envs.arcade.kernels import blit, copy, emit, sprite_offsets
 
 __all__ = ["RoomsEnv", "RoomsGame", "RoomsVectorEnv"]
 
@@ -52,9 +52,76 @@ _GRID_R, _GRID_Y, _GRID_X = (
     a.reshape(-1, 1)
     for a in np.meshgrid(np.arange(MAX_ROOMS), np.arange(T), np.arange(T), indexing="ij")
 )
-PLAYER = Stamp(sprite(".##.", "####", ".##.", "#..#"))
-KEY = Stamp(sprite("##..", "#.##", "##.#", "...."))
-TREASURE = Stamp(sprite("####", "#..#", "####", "####"))
+PLAYER = sprite_offsets(".##.", "####", ".##.", "#..#")
+KEY = sprite_offsets("##..", "#.##", "##.#", "....")
+TREASURE = sprite_offsets("####", "#..#", "####", "####")
+EVENTS = (*(f"room{k}" for k in range(MAX_ROOMS)), "key", "door", "locked", "treasure")
+KEY_E, DOOR_E, LOCKED_E, TREASURE_E = range(MAX_ROOMS, MAX_ROOMS + 4)  # room k's event is k
+UNLOCKED = 1  # the kernel's request: a door opened, repaint the rooms and rebuild the move tables
+
+
+# ---------------------------------------------------------------------- the rules (compiled)
+@njit(cache=True)
+def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
+    """Walk one tile; go through doorways; pick up keys; unlock doors; find the treasure."""
+    for i in range(actions.shape[0]):
+        if not e.active[i]:
+            continue
+        action = actions[i]
+        here = s.room[i] * (T * T) + s.pos[i, 0] * T + s.pos[i, 1]
+        dest = s.moves[i, here, action]
+        bump = s.bumps[i, here, action]
+        if bump:  # a locked door (bump = k + 1)
+            k = bump - 1
+            if s.key_state[i, k] == HELD:  # open both sides, walk in (a door tile is inside the room)
+                emit(e, i, DOOR_E)
+                tiles = s.tiles[i].reshape(-1)
+                for t in range(tiles.size):
+                    if tiles[t] == DOOR0 + k:
+                        tiles[t] = FLOOR
+                s.key_state[i, k] = USED
+                dest = here + _DIR[action, 0] * T + _DIR[action, 1]
+                e.request[i] = UNLOCKED
+            else:
+                emit(e, i, LOCKED_E)
+        room = dest >> 8
+        if room != s.room[i]:
+            emit(e, i, room)  # the room's tune
+            s.visited[i, room] = True
+        s.room[i] = room
+        s.pos[i, 0], s.pos[i, 1] = (dest >> 4) & 15, dest & 15
+
+        # Keys lying under the player.
+        found = False
+        for k in range(MAX_KEYS):
+            if s.key_flat[i, k] == dest and s.key_state[i, k] == LYING:
+                s.key_state[i, k] = HELD
+                found = True
+        if found:
+            emit(e, i, KEY_E)
+
+        if dest == s.goal_flat[i]:
+            s.found[i] = True
+            e.score[i] += TREASURE_POINTS
+            e.terminated[i] = True
+            emit(e, i, TREASURE_E)
+
+
+@njit(cache=True)
+def draw(canvas, e, s):  # noqa: ANN001, ANN201
+    """The current room's picture, then keys, treasure, player, and held keys in the top wall."""
+    for i in range(canvas.shape[0]):
+        c, room, pal = canvas[i], s.room[i], e.palettes[i]
+        copy(c, s.pictures[i, room])
+        for k in range(MAX_KEYS):
+            if s.key_state[i, k] == LYING and s.key_room[i, k] == room:
+                blit(c, KEY, s.key_pos[i, k, 0] * PX, s.key_pos[i, k, 1] * PX, pal[KEY0_C + k])
+        for k in range(MAX_KEYS):
+            if s.key_state[i, k] == HELD:
+                blit(c, KEY, 0, 4 * k, pal[KEY0_C + k])
+        if room == s.goal_room[i]:
+            blit(c, TREASURE, s.goal_pos[i, 0] * PX, s.goal_pos[i, 1] * PX, pal[TREASURE_C])
+        blit(c, PLAYER, s.pos[i, 0] * PX, s.pos[i, 1] * PX, pal[PLAYER_C])
 
 
 class RoomsGame(ArcadeGame):
@@ -69,15 +136,11 @@ class RoomsGame(ArcadeGame):
     the treasure in the room farthest from the start; 0 to ``max_keys`` locked doors on the route
     to the treasure (at most one per doorway of the route), each key in a room reachable with the
     keys before it, preferably behind the previous door; pillars in each room (density 0-0.5 on a
-    grid that never cuts a room apart).
-
-    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules on
-    Python scalars, checked step by step against ``update``/``draw`` by ``tests/test_arcade_twins.py``);
-    the vector env runs the batched ``update``/``draw``.
+    grid that never cuts a room apart). The rules are :func:`update` and :func:`draw`.
     """
 
     actions = ("NOOP", "UP", "RIGHT", "LEFT", "DOWN")
-    events = (*(f"room{k}" for k in range(MAX_ROOMS)), "key", "door", "locked", "treasure")
+    events = EVENTS
     sounds = {
         **{f"room{k}": SoundRange(kinds=("tone",), freq=(200.0, 1600.0), duration=(0.04, 0.064), partials=(1, 5),
                                   gain=(0.25, 0.45)) for k in range(MAX_ROOMS)},
@@ -111,31 +174,30 @@ class RoomsGame(ArcadeGame):
                 f"max_keys={keys!r} must be an int in [0, {MAX_KEYS}] (locked doors per house)"
             )
 
-    def allocate(self) -> None:
-        """State arrays: tiles of every room, keys, treasure, player, and each room's picture."""
-        self.tiles = self.zeros(MAX_ROOMS, T, T, dtype=np.uint8)
-        self.cols = self.zeros(dtype=np.int64)  # grid columns (room index = row * cols + col)
-        self.n_rooms = self.zeros(dtype=np.int64)
-        self.room = self.zeros(dtype=np.int64)
-        self.pos = self.zeros(2, dtype=np.int64)  # (row, col) tile of the player
-        self.key_state = self.zeros(MAX_KEYS, dtype=np.int64)
-        self.key_room = self.zeros(MAX_KEYS, dtype=np.int64)
-        self.key_pos = self.zeros(MAX_KEYS, 2, dtype=np.int64)
-        self.goal_room = self.zeros(dtype=np.int64)
-        self.goal_pos = self.zeros(2, dtype=np.int64)
-        self.found = self.zeros(dtype=bool)
-        self.visited = self.zeros(MAX_ROOMS, dtype=bool)
-        self.floor_rgb = self.zeros(MAX_ROOMS, 3, dtype=np.uint8)
-        self.pictures = self.zeros(MAX_ROOMS, *self.canvas_shape, 3, dtype=np.uint8)
+    state = {
+        "tiles": ((MAX_ROOMS, T, T), np.uint8),
+        "cols": np.int64,  # grid columns (room index = row * cols + col)
+        "n_rooms": np.int64,
+        "room": np.int64,
+        "pos": (2, np.int64),  # (row, col) tile of the player
+        "key_state": (MAX_KEYS, np.int64),
+        "key_room": (MAX_KEYS, np.int64),
+        "key_pos": ((MAX_KEYS, 2), np.int64),
+        "goal_room": np.int64,
+        "goal_pos": (2, np.int64),
+        "found": bool,
+        "visited": (MAX_ROOMS, bool),
+        "floor_rgb": ((MAX_ROOMS, 3), np.uint8),
+        "pictures": ((MAX_ROOMS, 64, 64, 3), np.uint8),  # each room's floor, walls, pillars, doors
         # Move tables (flat position f = room * 256 + row * 16 + col): where each action leads, and
         # which locked door (k + 1, or 0) it bumps into. Rebuilt at reset and when a door opens.
-        self.moves = self.zeros(MAX_ROOMS * T * T, len(self.actions), dtype=np.int64)
-        self.bumps = self.zeros(MAX_ROOMS * T * T, len(self.actions), dtype=np.int64)
-        self.key_flat = self.zeros(MAX_KEYS, dtype=np.int64)
-        self.goal_flat = self.zeros(dtype=np.int64)
-        self._envs = np.arange(self.num_envs)
-        self._hud_y = np.zeros((self.num_envs, MAX_KEYS), np.int64)
-        self._hud_x = np.broadcast_to(4 * np.arange(MAX_KEYS), (self.num_envs, MAX_KEYS)).copy()
+        "moves": ((MAX_ROOMS * T * T, 5), np.int64),
+        "bumps": ((MAX_ROOMS * T * T, 5), np.int64),
+        "key_flat": (MAX_KEYS, np.int64),
+        "goal_flat": np.int64,
+    }
+    update_kernel = update
+    draw_kernel = draw
 
     # ------------------------------------------------------------------ level generation
     def generate(self, i: int, rng: np.random.Generator) -> None:
@@ -253,163 +315,11 @@ class RoomsGame(ArcadeGame):
         lut[DOOR0:] = pal[KEY0_C : KEY0_C + MAX_KEYS]
         self.pictures[i, r] = lut[self.tiles[i, r]].repeat(PX, axis=0).repeat(PX, axis=1)
 
-    # ------------------------------------------------------------------ dynamics
-    def update(self, actions: np.ndarray) -> None:
-        """Walk one tile; go through doorways; pick up keys; unlock doors; find the treasure."""
-        envs = self._envs
-        here = self.room * (T * T) + self.pos[:, 0] * T + self.pos[:, 1]
-        dest = self.moves[envs, here, actions]
-        bump = self.bumps[envs, here, actions]
-        if np.count_nonzero(bump):
-            door = bump > 0
-            k = np.maximum(bump - 1, 0)
-            has_key = door & (self.key_state[envs, k] == HELD)
-            self.emit("locked", door & ~has_key)
-            if np.count_nonzero(has_key):
-                self.emit("door", has_key)
-                for i in np.nonzero(has_key)[0]:  # rare: open both sides of the door, walk in
-                    self._unlock(i, int(k[i]))
-                    dest[i] = self.moves[i, here[i], actions[i]]
-        room = dest >> 8
-        entered = room != self.room
-        self.room = room
-        self.pos = _ROW_COL[dest]  # ((dest >> 4) & 15, dest & 15), a new array
-        if np.count_nonzero(entered):
-            for r in range(MAX_ROOMS):
-                self.emit(f"room{r}", entered & (room == r))
-            self.visited[envs, room] |= entered
-
-        # Keys lying under the player.
-        found = (self.key_flat == dest[:, None]) & (self.key_state == LYING)
-        if np.count_nonzero(found):
-            self.key_state[found] = HELD
-            self.emit("key", found.any(axis=1))
-
-        at_goal = dest == self.goal_flat
-        if np.count_nonzero(at_goal):
-            self.found |= at_goal
-            self.score += at_goal * TREASURE_POINTS
-            self.terminated |= at_goal
-            self.emit("treasure", at_goal)
-
-    def _unlock(self, i: int, k: int) -> None:
-        """Open env ``i``'s door ``k`` (both sides; its key is used up): repaint, rebuild the moves."""
-        self.tiles[i][self.tiles[i] == DOOR0 + k] = FLOOR
-        self.key_state[i, k] = USED
+    def on_request(self, i: int, code: int, rng: np.random.Generator) -> None:
+        """A door opened (the kernel changed the tiles): repaint env ``i``'s rooms, rebuild its moves."""
         for r in range(int(self.n_rooms[i])):
             self._paint_room(i, r)
         self._build_moves(i)
-
-    def draw(self, canvas: np.ndarray) -> None:
-        """The current room's picture, then keys, treasure, player, and held keys in the top wall."""
-        canvas[:] = self.pictures[self._envs, self.room]
-        state = self.key_state
-        lying = (state == LYING) & (self.key_room == self.room[:, None])
-        if np.count_nonzero(lying):
-            KEY(
-                canvas,
-                self.key_pos[:, :, 0] * PX,
-                self.key_pos[:, :, 1] * PX,
-                self.key_rgb,
-                alive=lying,
-                inside=True,
-            )
-        held = state == HELD
-        if np.count_nonzero(held):
-            KEY(canvas, self._hud_y, self._hud_x, self.key_rgb, alive=held, inside=True)
-        in_goal_room = self.room == self.goal_room
-        if np.count_nonzero(in_goal_room):
-            TREASURE(
-                canvas,
-                self.goal_pos[:, :1] * PX,
-                self.goal_pos[:, 1:] * PX,
-                self.color(TREASURE_C),
-                alive=in_goal_room[:, None],
-                inside=True,
-            )
-        at = self.pos * PX
-        PLAYER(canvas, at[:, :1], at[:, 1:], self.color(PLAYER_C), inside=True)
-
-
-    # ------------------------------------------------------------------ scalar twins (single env)
-    # The same rules as update() and draw() above, in the same order and with the same names, on
-    # Python ints read from (and written back to) element 0 of the same state arrays.
-    def update_one(self, action: int) -> None:
-        """Scalar twin of :meth:`update` for the single game (``B = 1``)."""
-        row, col = self.pos[0].tolist()
-        here = self.room.item() * (T * T) + row * T + col
-        dest = self.moves.item(0, here, action)
-        bump = self.bumps.item(0, here, action)
-        if bump:  # a locked door (bump = k + 1)
-            k = bump - 1
-            if self.key_state.item(0, k) == HELD:
-                self.emit_one("door")
-                self._unlock(0, k)  # rare
-                dest = self.moves.item(0, here, action)
-            else:
-                self.emit_one("locked")
-        room = dest >> 8
-        entered = room != self.room.item()
-        self.room[0] = room
-        self.pos[0] = ((dest >> 4) & 15, dest & 15)
-        if entered:
-            self.emit_one(f"room{room}")
-            self.visited[0, room] = True
-
-        # Keys lying under the player.
-        key_flat, key_state = self.key_flat[0].tolist(), self.key_state[0].tolist()
-        found = [key_flat[k] == dest and key_state[k] == LYING for k in range(MAX_KEYS)]
-        if True in found:
-            for k in range(MAX_KEYS):
-                if found[k]:
-                    self.key_state[0, k] = HELD
-            self.emit_one("key")
-
-        if dest == self.goal_flat.item():  # at the goal
-            self.found[0] = True
-            self.score[0] += TREASURE_POINTS
-            self.terminated[0] = True
-            self.emit_one("treasure")
-
-    def draw_one(self, canvas: np.ndarray) -> None:
-        """Scalar twin of :meth:`draw`: the same stamps, each one masked copy into a 4 x 4 slice."""
-        room = self.room.item()
-        canvas[:] = self.pictures[0, room]
-        pal = self.palettes[0]
-        state = self.key_state[0].tolist()
-        if LYING in state:
-            key_room = self.key_room[0].tolist()
-            for k in range(MAX_KEYS):
-                if state[k] == LYING and key_room[k] == room:
-                    y, x = self.key_pos[0, k].tolist()
-                    _stamp_one(canvas, _KEY_WHERE, y * PX, x * PX, pal[KEY0_C + k])
-        if HELD in state:
-            for k in range(MAX_KEYS):
-                if state[k] == HELD:
-                    _stamp_one(canvas, _KEY_WHERE, 0, 4 * k, pal[KEY0_C + k])  # _hud_y, _hud_x
-        if room == self.goal_room.item():
-            y, x = self.goal_pos[0].tolist()
-            _stamp_one(canvas, _TREASURE_WHERE, y * PX, x * PX, pal[TREASURE_C])
-        y, x = self.pos[0].tolist()
-        _stamp_one(canvas, _PLAYER_WHERE, y * PX, x * PX, pal[PLAYER_C])
-
-
-def _stamp_one(canvas: np.ndarray, where: np.ndarray, y: int, x: int, rgb: np.ndarray) -> None:
-    """A 4 x 4 :class:`Stamp` (``inside=True``) into the single game's canvas at pixel ``(y, x)``.
-
-    The same pixels as the stamp's ``put``: ``where`` is the sprite mask broadcast over RGB.
-    """
-    np.copyto(canvas[0, y : y + PX, x : x + PX], rgb, where=where)
-
-
-def _where(spr: Stamp) -> np.ndarray:
-    """A 4 x 4 stamp's mask as ``(4, 4, 3)`` bool (``np.copyto``'s ``where`` for one sprite)."""
-    mask = np.zeros((PX, PX), bool)
-    mask[spr.dy, spr.dx] = True
-    return np.ascontiguousarray(np.broadcast_to(mask[:, :, None], (PX, PX, 3)))
-
-
-_PLAYER_WHERE, _KEY_WHERE, _TREASURE_WHERE = _where(PLAYER), _where(KEY), _where(TREASURE)
 
 
 # ---------------------------------------------------------------------- generation helpers
@@ -473,9 +383,6 @@ def _open_doorway(tiles: np.ndarray, a: int, b: int, cols: int, kind: int) -> No
         tiles[b, 0, g] = kind
 
 
-_FLAT = np.arange(MAX_ROOMS * T * T, dtype=np.int64)
-_ROW_COL = np.stack([(_FLAT >> 4) & 15, _FLAT & 15], axis=1)  # flat position -> (row, col) tile
-_ROW_COL.flags.writeable = False
 
 
 _DOC_TABLES = """
