@@ -675,7 +675,12 @@ def parse_args(argv: Sequence[str] | None = None) -> ExploreConfig:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``semi-explore`` and ``python -m semi_gym``."""
+    """Entry point of ``semi-explore`` and ``python -m semi_gym`` (``semi-explore campaign FILE``: a campaign)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["campaign"]:
+        from semi_gym.campaign import main as campaign_main
+
+        return campaign_main(argv[1:])
     config = parse_args(argv)
     try:
         run_explore(config)

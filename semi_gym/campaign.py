@@ -1,0 +1,460 @@
+"""``semi-explore campaign FILE``: run a grid of ``semi-explore`` runs, resumably, and tabulate it.
+
+A campaign file (TOML) lists groups of runs, each a grid of env ids x rewards x seeds with the
+``semi-explore`` options (:class:`~semi_gym.explore.ExploreConfig` fields) they share::
+
+    name = "table1-fetchpush"
+    seeds = [0, 1, 2]
+
+    [defaults]                     # every run
+    steps = 16384
+    checkpoint_every = 4
+
+    [[group]]
+    name = "intrinsic"
+    envs = ["SEMI/FetchPush-RGBD-v0"]
+    rewards = ["random", "none", "icm", "disagreement", "rnd", "semi-p", "semi-pa"]
+
+    [[group]]
+    name = "extrinsic"
+    envs = ["SEMI/FetchPush-RGBD-v0"]
+    rewards = ["none", "semi-pa"]
+    extrinsic_coef = 1.0           # a group's own options override the defaults
+
+Every run writes its own folder ``<out>/<group>/<env>/<reward>/s<seed>/`` (``progress.csv``,
+``curve.png``, ``config.json``, ``result.json`` once finished, ``checkpoint/`` while running). A
+rerun skips finished runs and resumes an interrupted one from its last checkpoint, exactly
+(:mod:`semi_gym.checkpoint`). Runs go in seed-major order (every method's seed 0 first), so a
+campaign stopped early still compares all methods. ``--jobs N`` runs N at once, each in its own
+process with one torch/BLAS thread, and prints one line per run per iteration, prefixed by the run.
+
+The report (``report.md``, ``summary.csv``, ``runs.csv`` with every run's progress rows, and a PNG
+per group and env with the mean over seeds and a +-1 std band) is written after the runs, or alone
+with ``--report-only``. Its figures, per group, env and reward, over the finished seeds:
+
+* **final**: the exploration metric (interaction rate for Fetch, extrinsic return for games)
+  averaged over the last quarter of the iterations;
+* **convergence iteration**: the number of PPO updates before the metric, smoothed over 3
+  iterations, first covers 90 % of the way from its first value to its final value (0 when the
+  final value is not above the first, e.g. a random policy);
+* the SEMI alignment accuracy of the last iteration, where the reward reports one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semi_gym.explore import ExploreConfig, run_explore
+
+__all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "summarize_run"]
+
+#: ``--quick``: one seed, two short iterations on two envs and a reward that trains at once.
+QUICK = {"steps": 128, "n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 2, "checkpoint_every": 1}
+QUICK_REWARD_KWARGS = {"batch_size": 32, "buffer_size": 256, "learning_starts": 32, "train_freq": 32}
+_GROUP_KEYS = {"name", "envs", "rewards", "seeds"}
+_CONFIG_FIELDS = {f.name for f in dataclasses.fields(ExploreConfig)} - {"env", "reward", "seed", "out", "resume"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One run of a campaign: its group, env, reward, seed and full configuration."""
+
+    group: str
+    env: str
+    reward: str
+    seed: int
+    config: ExploreConfig
+
+    @property
+    def run_id(self) -> str:
+        """``<group>/<env>/<reward>/s<seed>``: the run's folder below the campaign's."""
+        return f"{self.group}/{_slug(self.env)}/{_slug(self.reward)}/s{self.seed}"
+
+
+@dataclasses.dataclass
+class Campaign:
+    """A parsed campaign file."""
+
+    name: str
+    path: Path
+    root: Path
+    runs: list[Run]
+    description: str = ""
+
+
+def _slug(text: str) -> str:
+    text = text.split(":")[-1].replace("/", "-")
+    return "".join(c if c.isalnum() or c in "-_.+" else "_" for c in text)
+
+
+def _check_options(options: Mapping[str, Any], where: str) -> None:
+    import difflib
+
+    unknown = [k for k in options if k not in _CONFIG_FIELDS]
+    if unknown:
+        hints = [f"{k!r}" + (f" (did you mean {c[0]!r}?)" if (c := difflib.get_close_matches(k, _CONFIG_FIELDS, 1)) else "")
+                 for k in unknown]
+        raise ValueError(f"{where}: unknown option {', '.join(hints)}. Fix: use semi-explore's options "
+                         f"(ExploreConfig fields): {sorted(_CONFIG_FIELDS)}.")
+
+
+def load_campaign(path: str | os.PathLike, out: str | os.PathLike | None = None, quick: bool = False) -> Campaign:
+    """Parse a campaign file into its runs (folders under ``out``, default ``runs/campaigns/<name>``).
+
+    Raises:
+        ValueError: for a file that is not valid TOML, a group without envs or rewards, an option
+            ``semi-explore`` does not have, or a run configuration ``semi-explore`` would refuse.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path} is not valid TOML: {exc}") from exc
+    name = str(data.get("name") or path.stem)
+    root = Path(out) if out is not None else Path("runs") / "campaigns" / (name + ("-quick" if quick else ""))
+    defaults = dict(data.get("defaults", {}))
+    _check_options(defaults, f"{path} [defaults]")
+    seeds = list(data.get("seeds", [0]))
+    groups = data.get("group", [])
+    if not groups:
+        raise ValueError(f"{path} has no [[group]] table. Fix: add one with name, envs and rewards.")
+    runs: list[Run] = []
+    for g in groups:
+        gname = str(g.get("name", ""))
+        if not gname or not g.get("envs") or not g.get("rewards"):
+            raise ValueError(f"{path}: every [[group]] needs a name, envs and rewards; got {sorted(g)}.")
+        options = {k: v for k, v in g.items() if k not in _GROUP_KEYS}
+        _check_options(options, f"{path} group {gname!r}")
+        group_seeds = list(g.get("seeds", seeds))
+        for seed in group_seeds[:1] if quick else group_seeds:
+            for env in g["envs"]:
+                for reward in g["rewards"]:
+                    settings = {**defaults, **options}
+                    if quick:
+                        settings.update(QUICK)
+                        settings["reward_kwargs"] = {**settings.get("reward_kwargs", {}), **QUICK_REWARD_KWARGS}
+                    config = ExploreConfig(env=env, reward=reward, seed=int(seed), progress=False, resume=True,
+                                           **settings)
+                    run = Run(gname, env, reward, int(seed), config)
+                    config.out = str(root / run.run_id)
+                    config.validate()
+                    runs.append(run)
+    runs.sort(key=lambda r: r.seed)  # seed-major: every method's first seed first (stable within a seed)
+    ids = [r.run_id for r in runs]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"{path} lists the same run twice: {sorted({i for i in ids if ids.count(i) > 1})}.")
+    return Campaign(name=name, path=path, root=root, runs=runs, description=str(data.get("description", "")))
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version(), "platform": platform.platform(), "cpus": str(os.cpu_count())}
+    for pkg in ("torch", "gymnasium", "stable_baselines3", "mujoco", "gymnasium_robotics", "numpy", "semi-gym"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    try:
+        out["git"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                    check=False, cwd=Path(__file__).parent).stdout.strip()
+    except OSError:
+        pass
+    return out
+
+
+def finished(run: Run) -> bool:
+    """Whether the run's folder holds its ``result.json``."""
+    return (Path(run.config.out or "") / "result.json").exists()
+
+
+def run_one(config: ExploreConfig) -> dict[str, Any]:
+    """Run (or resume) one configuration and write its ``result.json``; returns the result."""
+    t0 = time.perf_counter()
+    result = run_explore(config)
+    out = Path(config.out or "")
+    summary = summarize_run(result.rows, result.metric)
+    payload = {"config": dataclasses.asdict(config), "metric": result.metric, "summary": summary,
+               "wall_s_this_process": round(time.perf_counter() - t0, 1),
+               "time_s": result.rows[-1]["time_s"] if result.rows else 0.0, "versions": _versions()}
+    (out / "result.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    import shutil
+
+    shutil.rmtree(out / "checkpoint", ignore_errors=True)  # finished: the checkpoint has done its job
+    return payload
+
+
+def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
+    """Run every unfinished run of ``campaign``, ``jobs`` at a time; returns the ids of failed runs.
+
+    Each run is a child process (``python -m semi_gym.campaign --run CONFIG``) with one thread;
+    its lines are echoed with the run id in front, its errors go to ``<run>/error.log``.
+    """
+    todo = [r for r in campaign.runs if not finished(r)]
+    echo(f"campaign {campaign.name}: {len(campaign.runs)} runs, {len(campaign.runs) - len(todo)} finished, "
+         f"{len(todo)} to run, {jobs} at a time")
+    failed: list[str] = []
+    lock = threading.Lock()
+    pending = list(todo)
+
+    def worker() -> None:
+        while True:
+            with lock:
+                if not pending:
+                    return
+                run = pending.pop(0)
+            if not _run_child(run, echo, lock):
+                with lock:
+                    failed.append(run.run_id)
+
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(max(1, jobs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return failed
+
+
+def _run_child(run: Run, echo: Any, lock: threading.Lock) -> bool:
+    out = Path(run.config.out or "")
+    out.mkdir(parents=True, exist_ok=True)
+    spec = out / "run.json"
+    spec.write_text(json.dumps(dataclasses.asdict(run.config), indent=2) + "\n")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           "NUMBA_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
+    env.setdefault("MUJOCO_GL", "egl")
+    t0 = time.perf_counter()
+    with (out / "error.log").open("w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "semi_gym.campaign", "--run", str(spec)], env=env,
+                                stdout=subprocess.PIPE, stderr=err, text=True, bufsize=1)
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            with lock:
+                echo(f"[{run.run_id}] {line.rstrip()}")
+        code = proc.wait()
+    with lock:
+        if code == 0:
+            echo(f"[{run.run_id}] finished in {time.perf_counter() - t0:.0f} s")
+            (out / "error.log").unlink(missing_ok=True)
+        else:
+            tail = (out / "error.log").read_text().strip().splitlines()[-3:]
+            echo(f"[{run.run_id}] FAILED (exit {code}); rerun resumes it. {' | '.join(tail)} (see {out / 'error.log'})")
+    return code == 0
+
+
+# -- the report ------------------------------------------------------------------------------
+
+
+def _finite(values: Iterable[float]) -> list[float]:
+    return [float(v) for v in values if v is not None and math.isfinite(float(v))]
+
+
+def summarize_run(rows: Sequence[Mapping[str, float]], metric: str) -> dict[str, float]:
+    """``final`` (mean of the last quarter), ``convergence_iteration`` and the last alignment accuracy."""
+    series = [float(r.get(metric, math.nan)) for r in rows]
+    finite = _finite(series)
+    if not finite:
+        return {"final": math.nan, "convergence_iteration": math.nan, "iterations": float(len(rows))}
+    n = len(series)
+    tail = _finite(series[n - max(1, n // 4):]) or finite[-1:]
+    final = float(np.mean(tail))
+    # trailing 3-iteration mean of the finite values, aligned to the iteration index
+    smoothed = [float(np.mean(w)) if (w := _finite(series[max(0, i - 2): i + 1])) else math.nan for i in range(n)]
+    start = next(v for v in smoothed if math.isfinite(v))
+    conv = 0
+    if final > start:
+        target = start + 0.9 * (final - start)
+        conv = next(i for i, v in enumerate(smoothed) if math.isfinite(v) and v >= target)
+    out = {"final": final, "convergence_iteration": float(conv), "iterations": float(n), "mean": float(np.mean(finite))}
+    acc = [k for k in rows[-1] if k.endswith("alignment_accuracy")] if rows else []
+    if acc:
+        out["alignment_accuracy"] = float(rows[-1][acc[0]])
+        chance = [k for k in rows[-1] if k.endswith("alignment_chance")]
+        if chance:
+            out["alignment_chance"] = float(rows[-1][chance[0]])
+    return out
+
+
+def _read_rows(path: Path) -> list[dict[str, float]]:
+    with path.open() as fh:
+        return [{k: (float(v) if v not in ("", None) else math.nan) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _mean_std(values: Sequence[float]) -> str:
+    values = _finite(values)
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return f"{values[0]:.3g}"
+    return f"{np.mean(values):.3g} ± {np.std(values, ddof=1):.2g}"
+
+
+def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
+    """Write ``report.md``, ``summary.csv``, ``runs.csv`` and one PNG per group and env; return their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    root = campaign.root
+    root.mkdir(parents=True, exist_ok=True)
+    done: dict[tuple[str, str, str], list[tuple[int, list[dict[str, float]], dict[str, Any]]]] = {}
+    all_rows: list[dict[str, Any]] = []
+    for run in campaign.runs:
+        out = Path(run.config.out or "")
+        if not finished(run):
+            continue
+        result = json.loads((out / "result.json").read_text())
+        rows = _read_rows(out / "progress.csv")
+        done.setdefault((run.group, run.env, run.reward), []).append((run.seed, rows, result))
+        all_rows += [{"group": run.group, "env": run.env, "reward": run.reward, "seed": run.seed, **r} for r in rows]
+    files = {"report": root / "report.md", "summary": root / "summary.csv", "runs": root / "runs.csv"}
+    _write_table(files["runs"], all_rows)
+
+    summary_rows: list[dict[str, Any]] = []
+    lines = [f"# Campaign `{campaign.name}`", "", campaign.description, "",
+             f"Command: `semi-explore campaign {campaign.path}`; {sum(len(v) for v in done.values())} of "
+             f"{len(campaign.runs)} runs finished.", ""]
+    groups: dict[tuple[str, str], list[str]] = {}
+    for run in campaign.runs:
+        rewards = groups.setdefault((run.group, run.env), [])
+        if run.reward not in rewards:
+            rewards.append(run.reward)
+    for (group, env), rewards in groups.items():
+        metric = next((res["metric"] for rw in rewards for _, _, res in done.get((group, env, rw), [])), "metric")
+        lines += [f"## {group}: `{env}`", "",
+                  f"| reward | seeds | {metric} (final) | convergence iteration | mean over training | alignment accuracy | wall time per run |",
+                  "|---|---|---|---|---|---|---|"]
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for reward in rewards:
+            runs = done.get((group, env, reward), [])
+            sums = [res["summary"] for _, _, res in runs]
+            acc = [s.get("alignment_accuracy", math.nan) for s in sums]
+            chance = _finite(s.get("alignment_chance", math.nan) for s in sums)
+            acc_text = _mean_std(acc) + (f" (chance {np.mean(chance):.2g})" if chance else "")
+            wall = _finite(res.get("time_s", math.nan) for _, _, res in runs)
+            lines.append(f"| {reward} | {len(runs)} | {_mean_std([s['final'] for s in sums])} | "
+                         f"{_mean_std([s['convergence_iteration'] for s in sums])} | "
+                         f"{_mean_std([s.get('mean', math.nan) for s in sums])} | {acc_text if _finite(acc) else '-'} | "
+                         f"{(f'{np.mean(wall) / 60:.1f} min') if wall else '-'} |")
+            summary_rows.append({"group": group, "env": env, "reward": reward, "metric": metric, "seeds": len(runs),
+                                 **{f"{k}_mean": float(np.mean(_finite(s.get(k, math.nan) for s in sums)))
+                                    if _finite(s.get(k, math.nan) for s in sums) else math.nan
+                                    for k in ("final", "convergence_iteration", "mean", "alignment_accuracy")},
+                                 "final_std": float(np.std(_finite(s["final"] for s in sums), ddof=1))
+                                 if len(_finite(s["final"] for s in sums)) > 1 else math.nan})
+            if runs:
+                _plot_band(ax, runs, metric, reward)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.set_title(f"{env} ({group}): mean over seeds, band ±1 std")
+        ax.grid(alpha=0.3)
+        if ax.lines:
+            ax.legend(fontsize="small", ncol=2)
+        png = root / f"curves_{_slug(group)}_{_slug(env)}.png"
+        fig.tight_layout()
+        fig.savefig(png, dpi=100)
+        plt.close(fig)
+        files[f"png:{group}:{env}"] = png
+        lines += ["", f"![{group} {env}]({png.name})", ""]
+    versions = next((res["versions"] for v in done.values() for _, _, res in v), _versions())
+    lines += ["Versions and machine: " + ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
+    files["report"].write_text("\n".join(lines))
+    _write_table(files["summary"], summary_rows)
+    echo(f"campaign {campaign.name}: wrote {', '.join(str(p) for p in files.values())}")
+    return files
+
+
+def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]], metric: str, label: str) -> None:
+    n = min(len(rows) for _, rows, _ in runs)
+    steps = np.array([runs[0][1][i]["timesteps"] for i in range(n)])
+    values = np.array([[rows[i].get(metric, math.nan) for i in range(n)] for _, rows, _ in runs], dtype=float)
+    with warnings.catch_warnings():  # an iteration in which no episode ended in any seed is nan
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(values, axis=0)
+        std = np.nanstd(values, axis=0)
+    (line,) = ax.plot(steps, mean, marker="o", markersize=2, label=f"{label} ({len(runs)})")
+    if len(runs) > 1:
+        ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+
+
+def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+
+
+# -- CLI -------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``semi-explore campaign`` argument parser."""
+    p = argparse.ArgumentParser(prog="semi-explore campaign",
+                                description="Run a campaign file's grid of semi-explore runs (resumably) and "
+                                "write its tables and curves.")
+    p.add_argument("file", help="campaign file (TOML), e.g. benchmarks/campaigns/table1-fetchpush.toml")
+    p.add_argument("--out", default=None, help="campaign folder (default runs/campaigns/<name>[-quick])")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="runs at once, one process and one thread each")
+    p.add_argument("--quick", action="store_true", help="one seed, two short iterations per run (for tests)")
+    p.add_argument("--only", action="append", default=[],
+                   help="run only runs whose id contains this text (repeatable; all must match)")
+    p.add_argument("--report-only", action="store_true", help="only write the report from the finished runs")
+    p.add_argument("--list", action="store_true", help="list the runs and whether they are finished, then exit")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``semi-explore campaign``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--run"]:  # a child process: one run
+        config = ExploreConfig(**json.loads(Path(argv[1]).read_text()))
+        run_one(config)
+        return 0
+    args = build_parser().parse_args(argv)
+    try:
+        campaign = load_campaign(args.file, args.out, quick=args.quick)
+    except (ValueError, OSError) as exc:
+        print(f"semi-explore campaign: error: {exc}", file=sys.stderr)
+        return 2
+    if args.only:
+        campaign.runs = [r for r in campaign.runs if all(o in r.run_id for o in args.only)]
+        if not campaign.runs:
+            print(f"semi-explore campaign: error: no run id contains {args.only}", file=sys.stderr)
+            return 2
+    if args.list:
+        for run in campaign.runs:
+            print(f"{'done' if finished(run) else 'todo'}  {run.run_id}")
+        return 0
+    failed = [] if args.report_only else execute(campaign, jobs=args.jobs)
+    report(campaign)
+    if failed:
+        print(f"semi-explore campaign: {len(failed)} run(s) failed: {failed}; rerun to resume them.", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
