@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import semi_envs  # noqa: F401
+from semi_envs.arcade.games.formation_shooter import extents
 
 ENV_ID = "SEMI/FormationShooter-AV-v0"
 
@@ -143,8 +144,7 @@ def _thin(game, keep):
     game.alive[0] = False
     game.alive[0].reshape(-1)[alive] = True
     game.n_alive[0] = len(alive)
-    game._extents(np.ones(1, bool))
-    game._formation_pixels = None
+    extents(0, game.s)
 
 
 def _step_both(twin, ref, action, where):

@@ -21,10 +21,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
-from semi_envs.arcade.raster import blit_at, blit_one, pack_rgb, put_pixels, sprite
+from semi_envs.arcade.kernels import blit, copy, emit, rand, sprite_offsets
 
 __all__ = ["FormationShooterEnv", "FormationShooterGame", "FormationShooterVectorEnv"]
 
@@ -37,24 +38,230 @@ GROUND_Y = 60
 UFO_Y = 3
 SHOT_SPEED = 3  # <= AH, so a shot can never jump over an invader
 N_BOMBS = 3
-INVADERS = (  # every design has 10 pixels, so one put() draws a batch of mixed designs
-    sprite(".###.", "#.#.#", "##.##"),
-    sprite("#.#.#", "#####", ".#.#."),
-    sprite("##.##", ".###.", "#.#.#"),
-    sprite(".#.#.", "#####", "#.#.#"),
-)
-CANNON = sprite("..#..", ".###.", "#####")
-UFO = sprite(".####.", "######")
-SHOT = sprite("#", "#", "#")
-BOMB = sprite("#", "#")
-INVADER_OFFSETS = np.stack([spr.offsets(W) for spr in INVADERS])  # (designs, 10)
+INVADERS = np.stack([  # (designs, 10, 2): every design has 10 pixels
+    sprite_offsets(".###.", "#.#.#", "##.##"),
+    sprite_offsets("#.#.#", "#####", ".#.#."),
+    sprite_offsets("##.##", ".###.", "#.#.#"),
+    sprite_offsets(".#.#.", "#####", "#.#.#"),
+])
+CANNON = sprite_offsets("..#..", ".###.", "#####")
+UFO = sprite_offsets(".####.", "######")
+SHOT = sprite_offsets("#", "#", "#")
+BOMB = sprite_offsets("#", "#")
 MOVE = np.array([0, 0, 1, -1, 1, -1])
 FIRE = np.array([False, True, False, False, True, True])
-MOVE_ONE, FIRE_ONE = tuple(MOVE.tolist()), tuple(FIRE.tolist())  # the same tables for the scalar twins
-PX_MAX = float(W - 1 - PLAYER_W)  # the cannon's rightmost column, a float as in the batched np.minimum
-_ONE = np.ones(1, bool)  # the mask "env 0" of the single game, for the batched helpers a twin calls
+PX_MAX = float(W - 1 - PLAYER_W)  # the cannon's rightmost column
 # Palette roles.
 BG, GROUND, SHIELD, CANNON_C, SHOT_C, BOMB_C, UFO_C, ROW0 = range(8)
+EVENTS = ("march", "shoot", "hit", "shield", "death", "ufo", "ufo_hit", "wave")
+MARCH_E, SHOOT_E, HIT_E, SHIELD_E, DEATH_E, UFO_E, UFO_HIT_E, WAVE_E = range(len(EVENTS))
+# The kernel's requests (bits): repaint the static layer (lives changed), draw a new wave.
+REPAINT, NEW_WAVE = 1, 2
+
+
+# ---------------------------------------------------------------------- the rules (compiled)
+@njit(cache=True)
+def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
+    """Advance every active env one step."""
+    for i in range(actions.shape[0]):
+        if e.active[i]:
+            _update(i, actions[i], e, s)
+
+
+@njit(cache=True)
+def _update(i, action, e, s):  # noqa: ANN001, ANN201
+    """Cannon, shot, march, bombs, bonus ship; a cleared formation asks for a new wave."""
+    px = min(max(s.px[i] + MOVE[action] * s.pspeed[i], 1.0), PX_MAX)
+    s.px[i] = px
+    # Fire: one shot in flight at a time.
+    if FIRE[action] and not s.shot_on[i]:
+        s.shot_on[i] = True
+        s.shot_y[i] = PLAYER_Y
+        s.shot_x[i] = int(px) + PLAYER_W // 2
+        emit(e, i, SHOOT_E)
+    if s.shot_on[i]:
+        _move_shot(i, e, s)
+    # March: one step every `period` steps; the period shrinks with the invaders left.
+    s.timer[i] -= 1
+    if s.timer[i] <= 0 and e.lives[i] > 0:  # a lost game's formation stands still
+        _march(i, e, s)
+    u0, u1, u2 = rand(e, i), rand(e, i), rand(e, i)
+    if u0 < s.bomb_rate[i]:  # (0 without the bombs option)
+        _drop_bomb(i, u1, s)
+    if s.bomb_on[i].any():
+        _move_bombs(i, e, s)
+    appear = not s.ufo_on[i] and u2 < s.ufo_rate[i]
+    if appear or s.ufo_on[i]:
+        if appear:
+            right = rand(e, i) < 0.5
+            s.ufo_dir[i] = 1 if right else -1
+            s.ufo_x[i] = 0 if right else W - 6
+        s.ufo_x[i] += s.ufo_dir[i]
+        s.ufo_on[i] = 0 <= s.ufo_x[i] <= W - 6
+        if s.ufo_on[i]:
+            emit(e, i, UFO_E)
+    if s.n_alive[i] == 0:
+        e.request[i] |= NEW_WAVE
+        emit(e, i, WAVE_E)
+
+
+@njit(cache=True)
+def _move_shot(i, e, s):  # noqa: ANN001, ANN201
+    """The shot rises against the invaders, the shields and the bonus ship."""
+    on = True
+    y = s.shot_y[i] - SHOT_SPEED
+    s.shot_y[i] = y
+    x = s.shot_x[i]
+    # Invaders.
+    ry = y - s.fy[i]
+    if 0 <= ry < s.bottom_off[i]:
+        sy, sx = s.pitch[i, 0], s.pitch[i, 1]
+        rx = x - s.fx[i]
+        r, c = ry // sy, rx // sx
+        if rx >= 0 and r < ROWS and c < COLS and ry % sy < AH and rx % sx < AW and s.alive[i, r, c]:
+            s.alive[i, r, c] = False
+            s.n_alive[i] -= 1
+            e.score[i] += s.row_points[i, r]
+            on = False
+            emit(e, i, HIT_E)
+            extents(i, s)
+    # Shields.
+    sr = y - SHIELD_Y
+    if on and 0 <= sr < SHIELD_H and s.shields[i, sr, x]:
+        _erode(i, sr, x, e, s)
+        on = False
+        emit(e, i, SHIELD_E)
+    # Bonus ship.
+    if on and s.ufo_on[i] and UFO_Y - 2 <= y < UFO_Y + 2 and s.ufo_x[i] <= x < s.ufo_x[i] + 6:
+        e.score[i] += s.ufo_value[i]
+        s.ufo_on[i] = False
+        on = False
+        emit(e, i, UFO_HIT_E)
+    s.shot_on[i] = on and y >= 1
+
+
+@njit(cache=True)
+def extents(i, s):  # noqa: ANN001, ANN201
+    """Recompute env ``i``'s living formation's pixel extents relative to its origin."""
+    first_col, last_col, last_row = 0, COLS - 1, ROWS - 1  # (where nobody is left)
+    cols = np.zeros(COLS, np.bool_)
+    rows = np.zeros(ROWS, np.bool_)
+    for r in range(ROWS):
+        for c in range(COLS):
+            if s.alive[i, r, c]:
+                cols[c] = rows[r] = True
+    for c in range(COLS - 1, -1, -1):
+        if cols[c]:
+            first_col = c
+    for c in range(COLS):
+        if cols[c]:
+            last_col = c
+    for r in range(ROWS):
+        if rows[r]:
+            last_row = r
+    s.left_off[i] = first_col * s.pitch[i, 1]
+    s.right_off[i] = last_col * s.pitch[i, 1] + AW
+    s.bottom_off[i] = last_row * s.pitch[i, 0] + AH
+
+
+@njit(cache=True)
+def _erode(i, row, col, e, s):  # noqa: ANN001, ANN201
+    """Clear shield pixel (row, col) and the one below it."""
+    for rr in (row, min(row + 1, SHIELD_H - 1)):
+        s.shields[i, rr, col] = False
+        s.background[i, SHIELD_Y + rr, col] = e.palettes[i, BG]
+
+
+@njit(cache=True)
+def _march(i, e, s):  # noqa: ANN001, ANN201
+    """One step sideways, or down and about at an edge; the lowest invaders at the shields win."""
+    fx, fdir = s.fx[i], s.fdir[i]
+    edge = fx + s.left_off[i] <= 1 if fdir < 0 else fx + s.right_off[i] >= W - 1
+    if edge:
+        s.fy[i] += 2
+        s.fdir[i] = -fdir
+    else:
+        s.fx[i] = fx + fdir
+    # The beat quickens: the next march comes after period * (invaders left / invaders at start).
+    n_alive = s.n_alive[i]
+    s.timer[i] = max(1, -(-s.period[i] * n_alive // max(s.n_total[i], 1)))
+    if n_alive > 0:
+        emit(e, i, MARCH_E)
+        if s.fy[i] + s.bottom_off[i] >= SHIELD_Y:  # invasion: the game is lost
+            e.lives[i] = 0
+            emit(e, i, DEATH_E)
+
+
+@njit(cache=True)
+def _drop_bomb(i, u, s):  # noqa: ANN001, ANN201
+    """The lowest invader of column ``u * COLS`` drops a bomb into a free slot (if both exist)."""
+    col = min(int(u * COLS), COLS - 1)
+    row = -1
+    for r in range(ROWS):
+        if s.alive[i, r, col]:
+            row = r
+    if row < 0:
+        return
+    for slot in range(N_BOMBS):
+        if not s.bomb_on[i, slot]:
+            s.bomb_on[i, slot] = True
+            s.bomb_y[i, slot] = s.fy[i] + row * s.pitch[i, 0] + AH
+            s.bomb_x[i, slot] = s.fx[i] + col * s.pitch[i, 1] + AW // 2
+            return
+
+
+@njit(cache=True)
+def _move_bombs(i, e, s):  # noqa: ANN001, ANN201
+    """Bombs fall; they erode shields (all tested before any erodes) or hit the cannon."""
+    on = s.bomb_on[i].copy()
+    ys = np.empty(N_BOMBS, np.int64)  # the bombs' lower pixels
+    for k in range(N_BOMBS):
+        if on[k]:
+            s.bomb_y[i, k] += s.bomb_speed[i]
+        ys[k] = int(s.bomb_y[i, k]) + 1
+    xs = s.bomb_x[i]
+    hit = np.zeros(N_BOMBS, np.bool_)
+    for k in range(N_BOMBS):
+        hit[k] = on[k] and 0 <= ys[k] - SHIELD_Y < SHIELD_H and s.shields[i, ys[k] - SHIELD_Y, xs[k]]
+    if hit.any():
+        for k in range(N_BOMBS):
+            if hit[k]:
+                _erode(i, ys[k] - SHIELD_Y, xs[k], e, s)
+                on[k] = False
+        emit(e, i, SHIELD_E)
+    px = int(s.px[i])
+    for k in range(N_BOMBS):
+        if on[k] and PLAYER_Y <= ys[k] < PLAYER_Y + 3 and px <= xs[k] < px + PLAYER_W:
+            e.lives[i] -= 1
+            emit(e, i, DEATH_E)
+            on[:] = False
+            s.px[i] = float((W - PLAYER_W) // 2)
+            e.request[i] |= REPAINT
+            break
+    for k in range(N_BOMBS):
+        s.bomb_on[i, k] = on[k] and ys[k] < GROUND_Y
+
+
+@njit(cache=True)
+def draw(canvas, e, s):  # noqa: ANN001, ANN201
+    """Background (shields, ground, lives), invaders, bonus ship, shot, bombs, cannon."""
+    for i in range(canvas.shape[0]):
+        c, pal = canvas[i], e.palettes[i]
+        copy(c, s.background[i])
+        design = INVADERS[s.design[i]]
+        for r in range(ROWS):
+            for col in range(COLS):
+                if s.alive[i, r, col]:
+                    y, x = s.fy[i] + r * s.pitch[i, 0], s.fx[i] + col * s.pitch[i, 1]
+                    blit(c, design, y, x, pal[ROW0 + r])
+        if s.ufo_on[i]:
+            blit(c, UFO, UFO_Y, s.ufo_x[i], pal[UFO_C])
+        if s.shot_on[i]:
+            blit(c, SHOT, max(s.shot_y[i], 0), s.shot_x[i], pal[SHOT_C])
+        for k in range(N_BOMBS):
+            if s.bomb_on[i, k]:
+                blit(c, BOMB, int(s.bomb_y[i, k]), s.bomb_x[i, k], pal[BOMB_C])
+        blit(c, CANNON, PLAYER_Y, int(s.px[i]), pal[CANNON_C])
 
 
 class FormationShooterGame(ArcadeGame):
@@ -70,14 +277,11 @@ class FormationShooterGame(ArcadeGame):
     ``sound_design`` says otherwise) (march: a low
     square or tone 80-220 Hz; shoot: falling chirp; hit: noise burst; death: long noise or falling
     chirp; ufo: a sustained warbling loop; ufo_hit: rising chirp; shield: a soft click; wave: tone).
-
-    The single env runs scalar twins (:meth:`update_one`, :meth:`draw_one`: the same rules on
-    Python scalars, checked step by step against ``update``/``draw`` by ``tests/test_arcade_twins.py``);
-    the vector env runs the batched ``update``/``draw``.
+    The rules are :func:`update` and :func:`draw`.
     """
 
     actions = ("NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE")
-    events = ("march", "shoot", "hit", "shield", "death", "ufo", "ufo_hit", "wave")
+    events = EVENTS
     sounds = {
         "march": SoundRange(kinds=("square", "tone"), freq=(80.0, 220.0), duration=(0.03, 0.05), gain=(0.35, 0.5), partials=(3, 6)),
         "shoot": SoundRange(kinds=("chirp",), freq=(1200.0, 3000.0), sweep=(0.3, 0.6), duration=(0.02, 0.04), gain=(0.3, 0.45)),
@@ -97,51 +301,42 @@ class FormationShooterGame(ArcadeGame):
         if not isinstance(opts["bombs"], (bool, np.bool_)):
             raise TypeError(f"bombs={opts['bombs']!r} must be True or False")
 
-    def allocate(self) -> None:
-        """State arrays and the static background layer (shields, ground, lives)."""
-        self.alive = self.zeros(ROWS, COLS, dtype=bool)
-        self.rel = self.zeros(ROWS * COLS, dtype=np.intp)  # invader pixel offsets from the formation origin
-        self.row_points = self.zeros(ROWS, dtype=np.int64)
-        self.pitch = self.zeros(2, dtype=np.intp)  # (row pitch, column pitch)
-        self.fy = self.zeros(dtype=np.intp)
-        self.fx = self.zeros(dtype=np.intp)
-        self.fdir = self.zeros(dtype=np.intp)
-        self.timer = self.zeros(dtype=np.int64)
-        self.period = self.zeros(dtype=np.int64)
-        self.n_total = self.zeros(dtype=np.int64)
-        self.n_alive = self.zeros(dtype=np.int64)
-        self.design = self.zeros(dtype=np.intp)
-        self.px = self.zeros()
-        self.pspeed = self.zeros()
-        self.shot_on = self.zeros(dtype=bool)
-        self.shot_y = self.zeros(dtype=np.intp)
-        self.shot_x = self.zeros(dtype=np.intp)
-        self.bomb_on = self.zeros(N_BOMBS, dtype=bool)
-        self.bomb_y = self.zeros(N_BOMBS)
-        self.bomb_x = self.zeros(N_BOMBS, dtype=np.intp)
-        self.bomb_rate = self.zeros()
-        self.bomb_speed = self.zeros()
-        self.ufo_on = self.zeros(dtype=bool)
-        self.ufo_x = self.zeros(dtype=np.intp)
-        self.ufo_dir = self.zeros(dtype=np.intp)
-        self.ufo_rate = self.zeros()
-        self.ufo_value = self.zeros(dtype=np.int64)
-        self.shields = self.zeros(SHIELD_H, W, dtype=bool)
-        self.background = self.zeros(*self.canvas_shape, 3, dtype=np.uint8)
-        self.row_rgb = self.zeros(ROWS * COLS, 3, dtype=np.uint8)
+    state = {
+        "alive": ((ROWS, COLS), bool),
+        "row_points": (ROWS, np.int64),
+        "pitch": (2, np.int64),  # (row pitch, column pitch)
+        "fy": np.int64,  # the formation's origin
+        "fx": np.int64,
+        "fdir": np.int64,
+        "timer": np.int64,
+        "period": np.int64,
+        "n_total": np.int64,
+        "n_alive": np.int64,
+        "design": np.int64,
+        "px": float,
+        "pspeed": float,
+        "shot_on": bool,
+        "shot_y": np.int64,
+        "shot_x": np.int64,
+        "bomb_on": (N_BOMBS, bool),
+        "bomb_y": (N_BOMBS, float),
+        "bomb_x": (N_BOMBS, np.int64),
+        "bomb_rate": float,
+        "bomb_speed": float,
+        "ufo_on": bool,
+        "ufo_x": np.int64,
+        "ufo_dir": np.int64,
+        "ufo_rate": float,
+        "ufo_value": np.int64,
+        "shields": ((SHIELD_H, W), bool),
+        "background": ((W, W, 3), np.uint8),  # static layer: shields, ground, lives
         # Pixel extents of the living formation relative to its origin (updated on hits/waves).
-        self.left_off = self.zeros(dtype=np.intp)
-        self.right_off = self.zeros(dtype=np.intp)
-        self.bottom_off = self.zeros(dtype=np.intp)
-        self._envs = np.arange(self.num_envs)
-        # Invader pixels relative to the formation origin, with their env and colour (kept until
-        # an invader falls or a wave begins; the origin is added at each frame).
-        self._formation_pixels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._env_pix = np.arange(self.num_envs, dtype=np.intp) * (W * W)
-
-    def make_views(self) -> None:
-        """``row_col``: the packed view of ``row_rgb`` that the invaders are drawn with."""
-        self.row_col = pack_rgb(self.row_rgb)
+        "left_off": np.int64,
+        "right_off": np.int64,
+        "bottom_off": np.int64,
+    }
+    update_kernel = update
+    draw_kernel = draw
 
     def generate(self, i: int, rng: np.random.Generator) -> None:
         """Draw env ``i``'s parameters, shields and first wave."""
@@ -175,8 +370,6 @@ class FormationShooterGame(ArcadeGame):
         alive = np.zeros((ROWS, COLS), bool)
         alive[:rows, :cols] = True
         self.alive[i] = alive
-        r, c = np.divmod(np.arange(ROWS * COLS), COLS)
-        self.rel[i] = r * sy * W + c * sx
         self.row_points[i] = np.where(np.arange(ROWS) == 0, 30, np.where(np.arange(ROWS) < 3, 20, 10))
         self.fy[i] = int(rng.integers(8, 14))
         self.fx[i] = (W - (cols - 1) * sx - AW) // 2
@@ -184,9 +377,7 @@ class FormationShooterGame(ArcadeGame):
         self.period[i] = self.timer[i] = int(rng.integers(5, 10))
         self.n_total[i] = self.n_alive[i] = rows * cols
         self.design[i] = int(rng.integers(len(INVADERS)))
-        self.row_rgb[i] = self.palettes[i, ROW0 + r]
-        self._formation_pixels = None
-        self._extents(np.arange(self.num_envs) == i)
+        extents(i, self.s)
 
     def _draw_static(self, i: int) -> None:
         pal = self.palettes[i]
@@ -197,372 +388,12 @@ class FormationShooterGame(ArcadeGame):
         for k in range(int(max(self.lives[i], 0))):
             bg[62:64, 2 + 4 * k : 4 + 4 * k] = pal[CANNON_C]
 
-    def _erode(self, envs: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> None:
-        """Clear shield pixels (row, col) and the one below them in those envs."""
-        for rr in (rows, np.minimum(rows + 1, SHIELD_H - 1)):
-            self.shields[envs, rr, cols] = False
-            self.background[envs, SHIELD_Y + rr, cols] = self.palettes[envs, BG]
-
-    def update(self, actions: np.ndarray) -> None:
-        """Cannon, shot, march, bombs, bonus ship."""
-        self.px = np.minimum(np.maximum(self.px + MOVE[actions] * self.pspeed, 1.0), W - 1 - PLAYER_W)
-        # Fire: one shot in flight at a time.
-        fire = FIRE[actions] & ~self.shot_on
-        if np.count_nonzero(fire):
-            self.shot_on = self.shot_on | fire
-            self.shot_y = np.where(fire, PLAYER_Y, self.shot_y)
-            self.shot_x = np.where(fire, self.px.astype(np.intp) + PLAYER_W // 2, self.shot_x)
-            self.emit("shoot", fire)
-        if np.count_nonzero(self.shot_on):
-            self._move_shot()
-        # March: one step every `period` steps; the period shrinks with the invaders left.
-        self.timer -= 1
-        beat = (self.timer <= 0) & (self.lives > 0)  # a lost game's formation stands still
-        if np.count_nonzero(beat):
-            self._march(beat)
-        u = self.rand(3)
-        if self.opts["bombs"]:
-            drop = u[:, 0] < self.bomb_rate
-            if np.count_nonzero(drop):
-                self._drop_bombs(drop, u[:, 1])
-            if np.count_nonzero(self.bomb_on):
-                self._move_bombs()
-        appear = ~self.ufo_on & (u[:, 2] < self.ufo_rate)
-        if np.count_nonzero(appear) or np.count_nonzero(self.ufo_on):
-            self._ufo(appear)
-        wave = self.n_alive == 0
-        if np.count_nonzero(wave):
-            for i in np.flatnonzero(wave):
-                self._new_wave(i, self.rngs[i])
-            self.emit("wave", wave)
-
-    def _move_shot(self) -> None:
-        envs = self._envs
-        on = self.shot_on
-        self.shot_y = self.shot_y - SHOT_SPEED * on
-        y, x = self.shot_y, self.shot_x
-        # Invaders.
-        ry = y - self.fy
-        # Within the formation's rows, 0 <= ry < bottom_off: one unsigned comparison (negatives wrap high).
-        near = on & (ry.view(np.uintp) < self.bottom_off.view(np.uintp))
-        if np.count_nonzero(near):
-            self._shot_vs_invaders(near, ry, x)
-            on = self.shot_on
-        # Shields.
-        sr = y - SHIELD_Y
-        in_rows = on & (sr.view(np.uintp) < SHIELD_H)  # 0 <= sr < SHIELD_H (unsigned: negatives wrap high)
-        if np.count_nonzero(in_rows):
-            src = np.minimum(np.maximum(sr, 0), SHIELD_H - 1)
-            hit = in_rows & self.shields[envs, src, x]
-            if np.count_nonzero(hit):
-                self._erode(envs[hit], src[hit], x[hit])
-                self.shot_on = on = on & ~hit
-                self.emit("shield", hit)
-        # Bonus ship.
-        if np.count_nonzero(self.ufo_on):
-            at_ufo = on & self.ufo_on & (y >= UFO_Y - 2) & (y < UFO_Y + 2) & (x >= self.ufo_x) & (x < self.ufo_x + 6)
-            if np.count_nonzero(at_ufo):
-                self.score += np.where(at_ufo, self.ufo_value, 0)
-                self.ufo_on = self.ufo_on & ~at_ufo
-                self.shot_on = on = on & ~at_ufo
-                self.emit("ufo_hit", at_ufo)
-        self.shot_on = on & (y >= 1)
-
-    def _shot_vs_invaders(self, near: np.ndarray, ry: np.ndarray, x: np.ndarray) -> None:
-        envs = self._envs
-        on = self.shot_on
-        sy, sx = self.pitch[:, 0], self.pitch[:, 1]
-        rx = x - self.fx
-        r, c = ry // sy, rx // sx
-        inside = near & (rx >= 0) & (r < ROWS) & (c < COLS) & (ry % sy < AH) & (rx % sx < AW)
-        if np.count_nonzero(inside):
-            rc, cc = np.minimum(np.maximum(r, 0), ROWS - 1), np.minimum(np.maximum(c, 0), COLS - 1)
-            hit = inside & self.alive[envs, rc, cc]
-            if np.count_nonzero(hit):
-                self.alive[envs[hit], rc[hit], cc[hit]] = False
-                self.n_alive -= hit
-                self.score += np.where(hit, self.row_points[envs, rc], 0)
-                self.shot_on = on = on & ~hit
-                self.emit("hit", hit)
-                self._extents(hit)
-                self._formation_pixels = None
-
-    def _extents(self, mask: np.ndarray) -> None:
-        """Recompute the living formation's pixel extents in the envs of ``mask``."""
-        cols_alive = self.alive[mask].any(1)  # (M, C)
-        rows_alive = self.alive[mask].any(2)  # (M, R)
-        sy, sx = self.pitch[mask, 0], self.pitch[mask, 1]
-        self.left_off[mask] = np.argmax(cols_alive, 1) * sx
-        self.right_off[mask] = (COLS - 1 - np.argmax(cols_alive[:, ::-1], 1)) * sx + AW
-        self.bottom_off[mask] = (ROWS - 1 - np.argmax(rows_alive[:, ::-1], 1)) * sy + AH
-
-    def _march(self, beat: np.ndarray) -> None:
-        edge = np.where(self.fdir < 0, self.fx + self.left_off <= 1, self.fx + self.right_off >= W - 1)
-        down = beat & edge
-        self.fx = self.fx + self.fdir * (beat & ~edge)
-        self.fy = self.fy + 2 * down
-        self.fdir = np.where(down, -self.fdir, self.fdir)
-        # The beat quickens: the next march comes after period * (invaders left / invaders at start).
-        wait = np.maximum(1, -(-self.period * self.n_alive // np.maximum(self.n_total, 1)))
-        self.timer = np.where(beat, wait, self.timer)
-        people = beat & (self.n_alive > 0)
-        self.emit("march", people)
-        # Invasion: the lowest invaders reach the shields: the game is lost.
-        invaded = people & (self.fy + self.bottom_off >= SHIELD_Y)
-        if np.count_nonzero(invaded):
-            self.lives[invaded] = 0
-            self.emit("death", invaded)
-
-    def _drop_bombs(self, drop: np.ndarray, u: np.ndarray) -> None:
-        envs = self._envs
-        col = np.minimum((u * COLS).astype(np.intp), COLS - 1)
-        in_col = self.alive[envs, :, col]  # (B, R)
-        has = drop & in_col.any(1)
-        free_slot = ~self.bomb_on
-        slot = np.argmax(free_slot, 1)
-        has &= free_slot[envs, slot]
-        if np.count_nonzero(has):
-            row = ROWS - 1 - np.argmax(in_col[:, ::-1], 1)
-            e = envs[has]
-            self.bomb_on[e, slot[has]] = True
-            self.bomb_y[e, slot[has]] = (self.fy + row * self.pitch[:, 0] + AH)[has]
-            self.bomb_x[e, slot[has]] = (self.fx + col * self.pitch[:, 1] + AW // 2)[has]
-
-    def _move_bombs(self) -> None:
-        envs = self._envs
-        on = self.bomb_on
-        self.bomb_y = self.bomb_y + self.bomb_speed[:, None] * on
-        y = self.bomb_y.astype(np.intp) + 1  # the bomb's lower pixel
-        x = self.bomb_x
-        sr = y - SHIELD_Y
-        in_rows = on & (sr.view(np.uintp) < SHIELD_H)  # 0 <= sr < SHIELD_H (unsigned: negatives wrap high)
-        if np.count_nonzero(in_rows):
-            src = np.minimum(np.maximum(sr, 0), SHIELD_H - 1)
-            hit = in_rows & self.shields[envs[:, None], src, x]
-            if np.count_nonzero(hit):
-                e, k = np.nonzero(hit)
-                self._erode(e, src[e, k], x[e, k])
-                self.bomb_on = on = on & ~hit
-                self.emit("shield", hit.any(1))
-        px = self.px.astype(np.intp)[:, None]
-        hit_p = on & (y >= PLAYER_Y) & (y < PLAYER_Y + 3) & (x >= px) & (x < px + PLAYER_W)
-        dead = hit_p.any(1)
-        if np.count_nonzero(dead):
-            self.lives -= dead
-            self.emit("death", dead)
-            self.bomb_on = on = on & ~dead[:, None]
-            self.px = np.where(dead, float((W - PLAYER_W) // 2), self.px)
-            for i in np.flatnonzero(dead):
-                self._draw_static(i)
-        self.bomb_on = on & (y < GROUND_Y)
-
-    def _ufo(self, appear: np.ndarray) -> None:
-        if np.count_nonzero(appear):
-            right = self.rand(1, appear)[:, 0] < 0.5
-            self.ufo_on = self.ufo_on | appear
-            self.ufo_dir = np.where(appear, np.where(right, 1, -1), self.ufo_dir)
-            self.ufo_x = np.where(appear, np.where(right, 0, W - 6), self.ufo_x)
-        self.ufo_x = self.ufo_x + self.ufo_dir * self.ufo_on
-        self.ufo_on = self.ufo_on & (self.ufo_x >= 0) & (self.ufo_x <= W - 6)
-        self.emit("ufo", self.ufo_on)
-
-    def draw(self, canvas: np.ndarray) -> None:
-        """Background (shields, ground, lives), invaders, bonus ship, shot, bombs, cannon."""
-        canvas[:] = self.background
-        if self._formation_pixels is None:  # an invader fell or a wave began: recompute
-            alive = self.alive.reshape(self.num_envs, -1)
-            rel = (self._env_pix[:, None] + self.rel)[..., None] + INVADER_OFFSETS[self.design][:, None, :]
-            env_of = np.nonzero(alive)[0]
-            self._formation_pixels = (rel[alive].T, env_of, self.row_col[alive])
-        rel_t, env_of, colors = self._formation_pixels
-        put_pixels(canvas, rel_t + (self.fy * W + self.fx)[env_of], colors)
-        single = self.num_envs == 1  # then a sprite that is drawn at all is alive: no mask needed
-        if np.count_nonzero(self.ufo_on):
-            on = None if single else self.ufo_on[:, None]
-            blit_at(canvas, UFO, (UFO_Y * W + self.ufo_x)[:, None], self.color(UFO_C), on)
-        if np.count_nonzero(self.shot_on):
-            on = None if single else self.shot_on[:, None]
-            blit_at(canvas, SHOT, (np.maximum(self.shot_y, 0) * W + self.shot_x)[:, None], self.color(SHOT_C), on)
-        if np.count_nonzero(self.bomb_on):
-            blit_at(canvas, BOMB, self.bomb_y.astype(np.intp) * W + self.bomb_x, self.color(BOMB_C), self.bomb_on)
-        blit_at(canvas, CANNON, (PLAYER_Y * W + self.px.astype(np.intp))[:, None], self.color(CANNON_C))
-
-    # ------------------------------------------------------------------ scalar twins (single env)
-    # The same rules as update() and its helpers above, in the same order and with the same names,
-    # on Python scalars read from (and written back to) element 0 of the same state arrays.
-    def update_one(self, action: int) -> None:
-        """Scalar twin of :meth:`update` for the single game (``B = 1``)."""
-        px = self.px.item() + MOVE_ONE[action] * self.pspeed.item()
-        px = 1.0 if px < 1.0 else PX_MAX if px > PX_MAX else px
-        self.px[0] = px
-        # Fire: one shot in flight at a time.
-        shot_on = self.shot_on.item()
-        if FIRE_ONE[action] and not shot_on:
-            self.shot_on[0] = shot_on = True
-            self.shot_y[0] = PLAYER_Y
-            self.shot_x[0] = int(px) + PLAYER_W // 2
-            self.emit_one("shoot")
-        if shot_on:
-            self._move_shot_one()
-        # March: one step every `period` steps; the period shrinks with the invaders left.
-        timer = self.timer.item() - 1
-        self.timer[0] = timer
-        if timer <= 0 and self.lives.item() > 0:  # a lost game's formation stands still
-            self._march_one()
-        u = self.rand_one(3)
-        if self.opts["bombs"]:
-            if u[0] < self.bomb_rate.item():
-                self._drop_bombs_one(u[1])
-            if True in self.bomb_on[0].tolist():
-                self._move_bombs_one()
-        ufo_on = self.ufo_on.item()
-        appear = not ufo_on and u[2] < self.ufo_rate.item()
-        if appear or ufo_on:
-            self._ufo_one(appear)
-        if self.n_alive.item() == 0:
-            self._new_wave(0, self.rngs[0])
-            self.emit_one("wave")
-
-    def _move_shot_one(self) -> None:
-        on = True
-        y = self.shot_y.item() - SHOT_SPEED
-        self.shot_y[0] = y
-        x = self.shot_x.item()
-        # Invaders.
-        ry = y - self.fy.item()
-        if 0 <= ry < self.bottom_off.item():
-            self._shot_vs_invaders_one(ry, x)
-            on = self.shot_on.item()
-        # Shields.
-        sr = y - SHIELD_Y
-        if on and 0 <= sr < SHIELD_H and self.shields[0, sr, x]:
-            self._erode_one(sr, x)
-            on = False
-            self.emit_one("shield")
-        # Bonus ship.
-        if on and self.ufo_on.item():
-            ufo_x = self.ufo_x.item()
-            if UFO_Y - 2 <= y < UFO_Y + 2 and ufo_x <= x < ufo_x + 6:
-                self.score[0] += self.ufo_value.item()
-                self.ufo_on[0] = False
-                on = False
-                self.emit_one("ufo_hit")
-        self.shot_on[0] = on and y >= 1
-
-    def _shot_vs_invaders_one(self, ry: int, x: int) -> None:
-        sy, sx = self.pitch[0].tolist()
-        rx = x - self.fx.item()
-        r, c = ry // sy, rx // sx
-        if rx >= 0 and r < ROWS and c < COLS and ry % sy < AH and rx % sx < AW and self.alive[0, r, c]:
-            self.alive[0, r, c] = False
-            self.n_alive[0] -= 1
-            self.score[0] += self.row_points[0, r].item()
-            self.shot_on[0] = False
-            self.emit_one("hit")
-            self._extents(_ONE)
-            self._formation_pixels = None
-
-    def _erode_one(self, row: int, col: int) -> None:
-        """Scalar twin of :meth:`_erode`: clear shield pixel (row, col) and the one below it."""
-        bg = self.palettes[0, BG]
-        for rr in (row, min(row + 1, SHIELD_H - 1)):
-            self.shields[0, rr, col] = False
-            self.background[0, SHIELD_Y + rr, col] = bg
-
-    def _march_one(self) -> None:
-        fx, fy, fdir = self.fx.item(), self.fy.item(), self.fdir.item()
-        edge = fx + self.left_off.item() <= 1 if fdir < 0 else fx + self.right_off.item() >= W - 1
-        if edge:
-            self.fy[0] = fy = fy + 2
-            self.fdir[0] = -fdir
-        else:
-            self.fx[0] = fx + fdir
-        # The beat quickens: the next march comes after period * (invaders left / invaders at start).
-        n_alive = self.n_alive.item()
-        self.timer[0] = max(1, -(-self.period.item() * n_alive // max(self.n_total.item(), 1)))
-        if n_alive > 0:
-            self.emit_one("march")
-            # Invasion: the lowest invaders reach the shields: the game is lost.
-            if fy + self.bottom_off.item() >= SHIELD_Y:
-                self.lives[0] = 0
-                self.emit_one("death")
-
-    def _drop_bombs_one(self, u: float) -> None:
-        col = min(int(u * COLS), COLS - 1)
-        in_col = self.alive[0, :, col].tolist()
-        if True not in in_col:
-            return
-        bomb_on = self.bomb_on[0].tolist()
-        if False not in bomb_on:
-            return
-        slot = bomb_on.index(False)
-        row = ROWS - 1 - in_col[::-1].index(True)
-        sy, sx = self.pitch[0].tolist()
-        self.bomb_on[0, slot] = True
-        self.bomb_y[0, slot] = self.fy.item() + row * sy + AH
-        self.bomb_x[0, slot] = self.fx.item() + col * sx + AW // 2
-
-    def _move_bombs_one(self) -> None:
-        on = self.bomb_on[0].tolist()
-        speed = self.bomb_speed.item()
-        bomb_y = self.bomb_y[0].tolist()
-        for k in range(N_BOMBS):
-            if on[k]:
-                bomb_y[k] += speed
-                self.bomb_y[0, k] = bomb_y[k]
-        ys = [int(by) + 1 for by in bomb_y]  # the bombs' lower pixels
-        xs = self.bomb_x[0].tolist()
-        # Shields: every bomb is tested before any erodes.
-        hit = [on[k] and 0 <= ys[k] - SHIELD_Y < SHIELD_H and bool(self.shields[0, ys[k] - SHIELD_Y, xs[k]]) for k in range(N_BOMBS)]
-        if True in hit:
-            for k in range(N_BOMBS):
-                if hit[k]:
-                    self._erode_one(ys[k] - SHIELD_Y, xs[k])
-                    on[k] = False
-            self.emit_one("shield")
-        px = int(self.px.item())
-        if any(on[k] and PLAYER_Y <= ys[k] < PLAYER_Y + 3 and px <= xs[k] < px + PLAYER_W for k in range(N_BOMBS)):
-            self.lives[0] -= 1
-            self.emit_one("death")
-            on = [False] * N_BOMBS
-            self.px[0] = float((W - PLAYER_W) // 2)
-            self._draw_static(0)
-        for k in range(N_BOMBS):
-            self.bomb_on[0, k] = on[k] and ys[k] < GROUND_Y
-
-    def _ufo_one(self, appear: bool) -> None:
-        if appear:
-            right = self.rand_one(1)[0] < 0.5
-            self.ufo_dir[0] = 1 if right else -1
-            self.ufo_x[0] = 0 if right else W - 6
-        ufo_x = self.ufo_x.item() + self.ufo_dir.item()  # the ship flies (it is on: it flew or appeared)
-        self.ufo_x[0] = ufo_x
-        on = 0 <= ufo_x <= W - 6
-        self.ufo_on[0] = on
-        if on:
-            self.emit_one("ufo")
-
-    def draw_one(self, canvas: np.ndarray) -> None:
-        """Scalar twin of :meth:`draw` for the single game: the same picture, fewer numpy calls."""
-        canvas[:] = self.background
-        if self._formation_pixels is None:  # an invader fell or a wave began: recompute
-            alive = self.alive.reshape(1, -1)
-            rel = self.rel[..., None] + INVADER_OFFSETS[self.design][:, None, :]
-            self._formation_pixels = (rel[alive].T, np.nonzero(alive)[0], self.row_col[alive])
-        rel_t, _, colors = self._formation_pixels
-        put_pixels(canvas, rel_t + (self.fy.item() * W + self.fx.item()), colors)
-        packed = self.packed[0]
-        if self.ufo_on.item():
-            blit_one(canvas, UFO, UFO_Y * W + self.ufo_x.item(), packed[UFO_C])
-        if self.shot_on.item():
-            blit_one(canvas, SHOT, max(self.shot_y.item(), 0) * W + self.shot_x.item(), packed[SHOT_C])
-        bomb_on = self.bomb_on[0].tolist()
-        if True in bomb_on:
-            bomb_y, bomb_x = self.bomb_y[0].tolist(), self.bomb_x[0].tolist()
-            for k in range(N_BOMBS):
-                if bomb_on[k]:
-                    blit_one(canvas, BOMB, int(bomb_y[k]) * W + bomb_x[k], packed[BOMB_C])
-        blit_one(canvas, CANNON, PLAYER_Y * W + int(self.px.item()), packed[CANNON_C])
+    def on_request(self, i: int, code: int, rng: np.random.Generator) -> None:
+        """The kernel's requests: repaint the static layer (a life lost), draw the next wave."""
+        if code & REPAINT:
+            self._draw_static(i)
+        if code & NEW_WAVE:
+            self._new_wave(i, rng)
 
 
 _DOC_TABLES = """
