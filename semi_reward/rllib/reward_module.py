@@ -38,7 +38,9 @@ at 0 with each episode (its bias correction makes a young return count fully, se
 :func:`semi_reward.make_reward`), ``intrinsic_coef`` (1.0), ``extrinsic_coef`` (0.0),
 ``normalize`` (True), ``gamma`` (0.99, the normalizer's discount), ``clip`` (None),
 ``policy_sync`` (True: the policy module is SEMI's pi_r), ``sync_every`` (None: the reward's
-own, else 2048), ``score_chunk`` (1024, transitions scored per forward pass).
+own, else 2048), ``score_chunk`` (1024, transitions scored per forward pass),
+``checkpoint_buffer`` (True: checkpoints hold the reward's replay buffer, so a restored run
+continues exactly; about 160 MB for SEMI's 10,000 64x64 RGB frames with 1,024-sample audio).
 """
 
 from __future__ import annotations
@@ -88,6 +90,7 @@ class IntrinsicRewardModule(TorchRLModule):
         self.gamma = float(cfg.get("gamma", 0.99))
         RewardNormalizer(1, self.gamma, clip=self.clip)  # validates gamma and clip now
         self.score_chunk = int(cfg.get("score_chunk", 1024))
+        self.checkpoint_buffer = bool(cfg.get("checkpoint_buffer", True))
         self.terms = self.reward.terms()
         self.multi = len(self.terms) > 1
         self._targets = [t for _, _, t in self.terms if callable(getattr(t, "set_policy", None))]
@@ -210,6 +213,9 @@ class IntrinsicRewardModule(TorchRLModule):
             r_int += w * total
         mixed = self.intrinsic_coef * r_int + self.extrinsic_coef * r_ext
         for e, s, length in zip(eps, starts, lengths, strict=True):
+            data = getattr(e.rewards, "data", None)
+            if isinstance(data, np.ndarray) and not data.flags.writeable:  # a view into Ray's object store
+                e.rewards.data = data.copy()
             e.set_rewards(new_data=mixed[s:s + length].astype(np.float32), at_indices=slice(0, int(length)))
         if train:
             self.num_transitions += n
@@ -273,7 +279,7 @@ class IntrinsicRewardModule(TorchRLModule):
         """Everything :meth:`relabel` depends on: reward, normalizers, open returns, pi_r, counters."""
         return {
             "format": _FORMAT, "spec": self.spec,
-            "reward": self.reward.state_dict(),
+            "reward": self.reward.state_dict(include_buffer=self.checkpoint_buffer),
             "stats": {k: v.state_dict() for k, v in self._stats.items()},
             "returns": {k: dict(v) for k, v in self._returns.items()},
             "lagged": None if self._lagged is None else {k: v.cpu() for k, v in self._lagged.state_dict().items()},
