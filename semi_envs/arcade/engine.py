@@ -286,7 +286,9 @@ class ArcadeGame:
     start_lives: ClassVar[int] = 3
     sound_cap: ClassVar[int] = 3  # copies of one sound a step can hold (events sharing it pool)
     option_defaults: ClassVar[dict[str, Any]] = {}
-    state: ClassVar[dict[str, Any]] = {}  # the arrays the compiled rules see: name -> dtype or (shape, dtype)
+    # The arrays the compiled rules see: name -> dtype or (shape, dtype) per env; a shape entry may
+    # name an int game option (e.g. ``("n_chasers",)``).
+    state: ClassVar[dict[str, Any]] = {}
     _state_spec: ClassVar[dict[str, tuple[tuple[int, ...], np.dtype]]] = {}
     State: ClassVar[type] = tuple
     update_kernel: ClassVar[Any] = None
@@ -419,8 +421,8 @@ class ArcadeGame:
         self.active: np.ndarray | None = None
         self._active = np.ones(B, bool)
         self._request = np.zeros(B, np.int64)
-        for field, (shape, dtype) in self._state_spec.items():
-            setattr(self, field, self.zeros(*shape, dtype=dtype))
+        for field, (shape, dtype) in self._state_spec.items():  # a str in a shape names a game option
+            setattr(self, field, self.zeros(*(int(self.opts[n]) if isinstance(n, str) else n for n in shape), dtype=dtype))
         self.allocate()
         self.make_views()
         self._bind()
@@ -435,7 +437,7 @@ class ArcadeGame:
             spec = {}
             for field, decl in cls.state.items():
                 shape, dtype = ((), decl) if not isinstance(decl, tuple) else decl
-                spec[field] = ((shape,) if isinstance(shape, int) else tuple(shape), np.dtype(dtype))
+                spec[field] = ((shape,) if isinstance(shape, (int, str)) else tuple(shape), np.dtype(dtype))
             cls._state_spec = spec
             # A module-level-reachable class (by qualified name), so that pickles and numba's
             # on-disk cache find it again in a new process.

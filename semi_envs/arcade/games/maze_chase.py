@@ -19,10 +19,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from semi_envs.arcade.audio import SoundRange
 from semi_envs.arcade.engine import ArcadeEnv, ArcadeGame, ArcadeVectorEnv
-from semi_envs.arcade.raster import blit_at, put_pixels, sprite
+from semi_envs.arcade.kernels import blit, copy, emit, fill, rand, sprite_offsets
 
 __all__ = ["MazeChaseEnv", "MazeChaseGame", "MazeChaseVectorEnv"]
 
@@ -36,7 +37,6 @@ DX = np.array([0, 1, 0, -1])
 OFF = DY * N + DX  # the same moves on flat cell indices r * N + c
 _R, _C = np.divmod(np.arange(N * N), N)
 MANHATTAN = (np.abs(_R[:, None] - _R[None]) + np.abs(_C[:, None] - _C[None])).astype(np.int64)
-_MANHATTAN2 = 2 * MANHATTAN
 # The cell 4 steps ahead in each direction, clamped to the maze: the ambushers' target.
 AHEAD = (np.clip(_R[:, None] + 4 * DY, 0, N - 1) * N + np.clip(_C[:, None] + 4 * DX, 0, N - 1)).astype(np.intp)
 REVERSE = np.arange(4)[None, :] == ((np.arange(4) + 2) % 4)[:, None]  # REVERSE[d] marks d's opposite
@@ -45,11 +45,182 @@ _NEIGHBOURS = np.clip(_CELLS[:, None] + OFF, 0, N * N - 1)  # (cells, 4) neighbo
 CELL_PIX = ((ORIGIN + _R * CELL) * 64 + ORIGIN + _C * CELL).astype(np.intp)  # a cell's top-left pixel
 PELLET_PIX = CELL_PIX + 65  # the 2 x 2 pellet spot inside a cell
 CORNERS = np.array([1 * N + 1, 1 * N + N - 2, (N - 2) * N + 1, (N - 2) * N + N - 2])
-PLAYER = sprite(".##.", "####", "####", ".##.")
-CHASER = sprite(".##.", "####", "####", "#.##")
-FRUIT = sprite(".#..", "####", "####", ".##.")
+PLAYER = sprite_offsets(".##.", "####", "####", ".##.")
+CHASER = sprite_offsets(".##.", "####", "####", "#.##")
+FRUIT = sprite_offsets(".#..", "####", "####", ".##.")
 # Palette roles.
 FLOOR, WALL, PELLET, PLAYER_C, FRIGHT, FRUIT_C, CHASER0 = 0, 1, 2, 3, 4, 5, 6
+EVENTS = ("pellet", "power", "fruit_spawn", "fruit", "eat_chaser", "death", "clear")
+PELLET_E, POWER_E, FRUIT_SPAWN_E, FRUIT_E, EAT_CHASER_E, DEATH_E, CLEAR_E = range(len(EVENTS))
+PELLET_POINTS = np.array([0, 10, 50], np.int64)  # by pellet kind: none, pellet, power pellet
+# The kernel's requests (bits), both drawn from np_random after the step: a fruit's cell, a new maze.
+FRUIT_CELL, NEW_MAZE = 1, 2
+
+
+# ---------------------------------------------------------------------- the rules (compiled)
+@njit(cache=True)
+def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
+    """Advance every active env one step."""
+    for i in range(actions.shape[0]):
+        if e.active[i]:
+            _update(i, actions[i], e, s)
+
+
+@njit(cache=True)
+def _update(i, action, e, s):  # noqa: ANN001, ANN201
+    """Player turn and move, pellets, chasers, collisions, fruit."""
+    G = s.cpos.shape[1]
+    # Player: turn as soon as the asked way is open, then move on if the way ahead is open.
+    old_pos = s.pos[i]
+    heading = s.turn_table[i, old_pos, s.dir[i], action]
+    pos = s.step_table[i, old_pos, heading]
+    s.dir[i] = heading
+    s.pos[i] = pos
+
+    # Pellets.
+    kind = s.pellets[i, pos]
+    if kind and _eat(i, kind, pos, e, s):  # the maze is eaten: a new one after the step
+        for _ in range(6 * G):  # the step's draws, as in any other step
+            rand(e, i)
+        return
+
+    # Chasers: greedy towards their target with probability greed, else a random open way.
+    u = np.empty(6 * G)
+    for k in range(6 * G):
+        u[k] = rand(e, i)  # u[g] greedy?, u[G + g] moves?, u[2 G + 4 g + d] way d's noise
+    ahead = AHEAD[pos, heading]
+    scared = s.fright[i] > 0
+    weight = -2 if scared else 2  # twice the distance, negated while frightened (run away)
+    meet = False
+    for g in range(G):
+        old_c = s.cpos[i, g]
+        if s.mode[i, g] == 0:  # chase the player, ambush ahead of it, or hold a corner
+            target = pos
+        elif s.mode[i, g] == 1:
+            target = ahead
+        else:
+            target = s.corner[i, g]
+        greedy = u[g] < s.greed[i, g]
+        # Distances differ by whole cells, so weight 2 makes a greedy chaser's choice the nearest way.
+        best, cd = 0.0, 0
+        for d in range(4):  # argmax: the first of the highest scores
+            dist2 = weight * MANHATTAN[s.step_table[i, old_c, d], target] if greedy else 0
+            score = u[2 * G + 4 * g + d] - dist2 + s.exit_penalty[i, old_c, s.cdir[i, g], d]
+            if d == 0 or score > best:
+                best, cd = score, d
+        s.release[i, g] -= 1
+        speed = 0.5 * s.cspeed[i, g] if scared else s.cspeed[i, g]
+        if u[G + g] < speed and s.release[i, g] <= 0:
+            s.cdir[i, g] = cd
+            s.cpos[i, g] = s.step_table[i, old_c, cd]
+        # Collisions: same cell, or player and chaser swapped cells.
+        c = s.cpos[i, g]
+        if c == pos or (c == old_pos and old_c == pos):
+            meet = True
+            s.met[i, g] = True
+    if meet:
+        _meet(i, scared, e, s)
+    if scared:
+        s.fright[i] -= 1
+
+    # Fruit.
+    if s.fruit_t[i] > 0:
+        s.fruit_t[i] -= 1
+        eat_fruit(i, e, s)
+
+
+@njit(cache=True)
+def _eat(i, kind, pos, e, s):  # noqa: ANN001, ANN201
+    """Eat the pellet (``kind`` 1) or power pellet (2) at cell ``pos``; return whether the maze is eaten."""
+    s.pellets[i, pos] = 0
+    s.left[i] -= 1
+    e.score[i] += PELLET_POINTS[kind]
+    if kind == 1:
+        emit(e, i, PELLET_E)
+    else:
+        s.fright[i] = s.fright_len[i]
+        emit(e, i, POWER_E)
+    y, x = ORIGIN + (pos // N) * CELL + 1, ORIGIN + (pos % N) * CELL + 1  # erase it from the static layer
+    fill(s.background[i], y, y + 2, x, x + 2, e.palettes[i, FLOOR])
+    if s.left[i] == s.fruit_next[i] and s.fruit_t[i] == 0:  # a fruit, on a cell drawn after the step
+        s.fruit_pos[i] = -1
+        s.fruit_t[i] = FRUIT_STEPS
+        s.fruit_next[i] = int(s.total[i] * 0.3)
+        e.request[i] |= FRUIT_CELL
+        emit(e, i, FRUIT_SPAWN_E)
+    if s.left[i] == 0:
+        e.score[i] += 500
+        e.request[i] |= NEW_MAZE
+        emit(e, i, CLEAR_E)
+        return True
+    return False
+
+
+@njit(cache=True)
+def eat_fruit(i, e, s):  # noqa: ANN001, ANN201
+    """The player on the fruit's cell eats it."""
+    if s.fruit_t[i] > 0 and s.fruit_pos[i] == s.pos[i]:
+        e.score[i] += s.fruit_value[i]
+        s.fruit_t[i] = 0
+        emit(e, i, FRUIT_E)
+
+
+@njit(cache=True)
+def _meet(i, scared, e, s):  # noqa: ANN001, ANN201
+    """Chasers met (``s.met``): frightened ones are eaten and go home, else the player dies."""
+    G = s.cpos.shape[1]
+    if scared:
+        n = 0
+        for g in range(G):
+            if s.met[i, g]:
+                s.cpos[i, g] = s.cstart[i, g]
+                n += 1
+        e.score[i] += 200 * n
+        emit(e, i, EAT_CHASER_E, n)
+    else:
+        e.lives[i] -= 1
+        emit(e, i, DEATH_E)
+        restart(i, s)
+        draw_lives(i, e, s)
+    s.met[i] = False
+
+
+@njit(cache=True)
+def restart(i, s):  # noqa: ANN001, ANN201
+    """Everybody back to their starts; chasers leave theirs one after the other (as from the ghost house)."""
+    s.pos[i] = s.start[i]
+    s.dir[i] = 0
+    s.fright[i] = 0
+    for g in range(s.cpos.shape[1]):
+        s.cpos[i, g] = s.cstart[i, g]
+        s.cdir[i, g] = 0
+        s.release[i, g] = s.release_gap[i] * (g + 1)
+
+
+@njit(cache=True)
+def draw_lives(i, e, s):  # noqa: ANN001, ANN201
+    """The lives as marks on the static layer's top row."""
+    bg, pal = s.background[i], e.palettes[i]
+    fill(bg, 0, 1, 0, bg.shape[1], pal[FLOOR])
+    for k in range(max(e.lives[i], 0)):
+        fill(bg, 0, 1, ORIGIN + 3 * k, ORIGIN + 3 * k + 2, pal[PLAYER_C])
+
+
+@njit(cache=True)
+def draw(canvas, e, s):  # noqa: ANN001, ANN201
+    """Static layer, then fruit, chasers and player."""
+    for i in range(canvas.shape[0]):
+        c, pal = canvas[i], e.palettes[i]
+        copy(c, s.background[i])
+        if s.fruit_t[i]:
+            p = s.fruit_pos[i]
+            blit(c, FRUIT, ORIGIN + (p // N) * CELL, ORIGIN + (p % N) * CELL, pal[FRUIT_C])
+        for g in range(s.cpos.shape[1]):
+            p = s.cpos[i, g]
+            role = FRIGHT if s.fright[i] else CHASER0 + g
+            blit(c, CHASER, ORIGIN + (p // N) * CELL, ORIGIN + (p % N) * CELL, pal[role])
+        p = s.pos[i]
+        blit(c, PLAYER, ORIGIN + (p // N) * CELL, ORIGIN + (p % N) * CELL, pal[PLAYER_C])
 
 
 def _maze(rng: np.random.Generator, symmetric: bool) -> np.ndarray:
@@ -124,16 +295,11 @@ class MazeChaseGame(ArcadeGame):
     it as soon as that way is open (so it can be pressed early, as in Pac-Man). Chasers do not
     reverse except at dead ends. Meeting a chaser (same cell or crossing) loses a life and returns
     everybody to their starts, unless the chaser is frightened: then it is eaten (200 points) and
-    goes home.
-
-    The single env runs the scalar twins :meth:`update_one` and :meth:`draw_one` (the same rules in
-    plain Python over element 0 of the state arrays; measured on a loaded 2-core machine, a whole
-    single-env step went from about 150 to 70 us); the vector env runs the batched ``update`` and
-    ``draw``.
+    goes home. The rules are :func:`update` and :func:`draw`.
     """
 
     actions = ("NOOP", "UP", "RIGHT", "DOWN", "LEFT")
-    events = ("pellet", "power", "fruit_spawn", "fruit", "eat_chaser", "death", "clear")
+    events = EVENTS
     sounds = {
         "pellet": SoundRange(kinds=("tone", "square"), freq=(600.0, 2000.0), duration=(0.015, 0.03), gain=(0.25, 0.4), partials=(1, 3)),
         "power": SoundRange(kinds=("chirp",), freq=(300.0, 700.0), sweep=(1.8, 3.0), duration=(0.04, 0.06), gain=(0.4, 0.6)),
@@ -153,46 +319,46 @@ class MazeChaseGame(ArcadeGame):
         if not isinstance(m, (int, np.integer)) or isinstance(m, bool) or not 1 <= m <= MAX_CHASERS:
             raise ValueError(f"n_chasers={m!r} must be an int in [1, {MAX_CHASERS}]")
 
+    state = {  # positions are flat cell indices r * 15 + c
+        "walls": (N * N, bool),
+        # Per-maze move tables: step_table[cell, d] the cell a move in direction d reaches (itself
+        # if a wall is in the way); turn_table[cell, heading, action] the player's new heading;
+        # exit_penalty[cell, heading, d] 0 where a chaser may take way d (no reversing, except in a
+        # dead end), -1e9 elsewhere.
+        "step_table": ((N * N, 4), np.int64),
+        "turn_table": ((N * N, 4, 5), np.int64),
+        "exit_penalty": ((N * N, 4, 4), float),
+        "pellets": (N * N, np.int8),  # 0 none, 1 pellet, 2 power pellet
+        "left": np.int64,  # pellets left
+        "total": np.int64,
+        "pos": np.int64,
+        "start": np.int64,
+        "dir": np.int64,
+        "fright": np.int64,  # steps of fright left
+        "fright_len": np.int64,
+        "release_gap": np.int64,
+        "fruit_pos": np.int64,
+        "fruit_t": np.int64,  # steps the fruit stays; 0 = none
+        "fruit_value": np.int64,
+        "fruit_next": np.int64,  # pellets left when the next fruit appears
+        "background": ((64, 64, 3), np.uint8),  # static layer: walls, pellets, lives
+        # The chasers: one column per chaser.
+        "cpos": ("n_chasers", np.int64),
+        "cstart": ("n_chasers", np.int64),
+        "cdir": ("n_chasers", np.int64),
+        "mode": ("n_chasers", np.int64),  # 0 chase, 1 ambush, 2 corner
+        "corner": ("n_chasers", np.int64),
+        "greed": ("n_chasers", float),
+        "cspeed": ("n_chasers", float),
+        "release": ("n_chasers", np.int64),  # steps until each chaser leaves its start
+        "met": ("n_chasers", bool),  # scratch: the chasers met this step
+    }
+    update_kernel = update
+    draw_kernel = draw
+
     def allocate(self) -> None:
-        """State arrays (positions are flat cell indices ``r * 15 + c``) and the background layer."""
-        self.n_chasers = G = int(self.opts["n_chasers"])
-        self.walls = self.zeros(N * N, dtype=bool)
-        # Per-maze move tables: STEP[cell, d] the cell a move in direction d reaches (itself if a
-        # wall is in the way); TURN[cell, heading, action] the player's new heading; EXITS[cell,
-        # heading] the ways a chaser may take (no reversing, except in a dead end).
-        self.step_table = self.zeros(N * N, 4, dtype=np.intp)
-        self.turn_table = self.zeros(N * N, 4, len(self.actions), dtype=np.intp)
-        self.exits = self.zeros(N * N, 4, 4, dtype=bool)
-        self.exit_penalty = self.zeros(N * N, 4, 4)  # 0 where EXITS allows the way, -1e9 elsewhere
-        self.target_sel = self.zeros(3, self.n_chasers, dtype=np.intp)  # one-hot of each chaser's mode
-        self.pellets = self.zeros(N * N, dtype=np.int8)  # 0 none, 1 pellet, 2 power pellet
-        self.left = self.zeros(dtype=np.int64)  # pellets left
-        self.total = self.zeros(dtype=np.int64)
-        self.pos = self.zeros(dtype=np.intp)
-        self.start = self.zeros(dtype=np.intp)
-        self.dir = self.zeros(dtype=np.intp)
-        self.cpos = self.zeros(G, dtype=np.intp)
-        self.cstart = self.zeros(G, dtype=np.intp)
-        self.cdir = self.zeros(G, dtype=np.intp)
-        self.mode = self.zeros(G, dtype=np.intp)  # 0 chase, 1 ambush, 2 corner
-        self.corner = self.zeros(G, dtype=np.intp)
-        self.greed = self.zeros(G)
-        self.cspeed = self.zeros(G)
-        self.release = self.zeros(G, dtype=np.int64)  # steps until each chaser leaves its start
-        self.release_gap = self.zeros(dtype=np.int64)
-        self.fright = self.zeros(dtype=np.int64)  # steps of fright left
-        self.fright_len = self.zeros(dtype=np.int64)
-        self.fruit_pos = self.zeros(dtype=np.intp)
-        self.fruit_t = self.zeros(dtype=np.int64)  # steps the fruit stays; 0 = none
-        self.fruit_value = self.zeros(dtype=np.int64)
-        self.fruit_next = self.zeros(dtype=np.int64)  # pellets left when the next fruit appears
-        self.background = self.zeros(*self.canvas_shape, 3, dtype=np.uint8)
-        self._envs = np.arange(self.num_envs)
-        self._e2 = self._envs[:, None]
-        self._pix = np.arange(self.num_envs) * (64 * 64)
-        # The scalar twins' Python-list copies of env 0's move tables (step_table, exit_penalty),
-        # made on demand; every new maze clears them (_new_maze is the only writer of the tables).
-        self._tables_one: tuple[list, list] | None = None
+        """``n_chasers``, the columns of the chasers' arrays."""
+        self.n_chasers = int(self.opts["n_chasers"])
 
     def generate(self, i: int, rng: np.random.Generator) -> None:
         """Draw env ``i``'s level parameters and its first maze."""
@@ -200,7 +366,6 @@ class MazeChaseGame(ArcadeGame):
         self.fruit_value[i] = 100 * rng.integers(1, 6)
         G = self.n_chasers
         self.mode[i] = rng.integers(0, 3, G)
-        self.target_sel[i] = self.mode[i][None, :] == np.arange(3)[:, None]
         self.greed[i] = rng.uniform(0.5, 0.95, G)
         self.cspeed[i] = rng.uniform(0.45, 0.75, G)
         self.release_gap[i] = rng.integers(10, 26)
@@ -219,9 +384,8 @@ class MazeChaseGame(ArcadeGame):
             ok[:, None, :], want[None, None, :], np.arange(4)[None, :, None]
         )
         no_back = free[:, None, :] & ~REVERSE[None]
-        self.exits[i] = np.where(no_back.any(-1, keepdims=True), no_back, free[:, None, :])
-        self.exit_penalty[i] = np.where(self.exits[i], 0.0, -1e9)
-        self._tables_one = None
+        exits = np.where(no_back.any(-1, keepdims=True), no_back, free[:, None, :])
+        self.exit_penalty[i] = np.where(exits, 0.0, -1e9)
         open_cells = np.flatnonzero(~walls)
         start = open_cells[int(rng.integers(len(open_cells)))]
         self.start[i] = start
@@ -242,7 +406,7 @@ class MazeChaseGame(ArcadeGame):
         self.left[i] = self.total[i] = int((pellets > 0).sum())
         self.fruit_next[i] = int(self.total[i] * 0.7)
         self.fruit_t[i] = 0
-        self._restart(self._envs == i)
+        restart(i, self.s)
         # Static layer: walls, pellets, lives.
         pal = self.palettes[i]
         bg = self.background[i]
@@ -252,287 +416,20 @@ class MazeChaseGame(ArcadeGame):
         flat = bg.reshape(-1, 3)
         flat[PELLET_PIX[pellets == 1] + 65] = pal[PELLET]
         flat[(PELLET_PIX[pellets == 2][:, None] + _SPOT).ravel()] = pal[PELLET]
-        self._draw_lives(i)
+        draw_lives(i, self.e, self.s)
 
-    def _draw_lives(self, i: int) -> None:
-        bg = self.background[i]
-        bg[0, :] = self.palettes[i, FLOOR]
-        for k in range(int(max(self.lives[i], 0))):
-            bg[0, ORIGIN + 3 * k : ORIGIN + 3 * k + 2] = self.palettes[i, PLAYER_C]
-
-    def _restart(self, mask: np.ndarray) -> None:
-        """Everybody back to their starts in the envs of ``mask``."""
-        self.pos[mask] = self.start[mask]
-        self.dir[mask] = 0
-        self.cpos[mask] = self.cstart[mask]
-        self.cdir[mask] = 0
-        self.fright[mask] = 0
-        # Chasers leave their starts one after the other (as from the ghost house).
-        self.release[mask] = self.release_gap[mask, None] * np.arange(1, self.n_chasers + 1)
-
-    def update(self, actions: np.ndarray) -> None:
-        """Player turn and move, pellets, chasers, collisions, fruit, maze clear."""
-        envs, e2 = self._envs, self._e2
-        # Player: turn as soon as the asked way is open, then move on if the way ahead is open.
-        self.dir = heading = self.turn_table[envs, self.pos, self.dir, actions]
-        old_pos = self.pos
-        self.pos = pos = self.step_table[envs, old_pos, heading]
-
-        # Pellets.
-        kind = self.pellets[envs, pos]
-        if np.count_nonzero(kind):
-            self._eat(kind, pos)
-
-        # Chasers: greedy towards their target with probability greed, else a random open way.
-        G = self.n_chasers
-        u = self.rand(6 * G)
-        u_greedy, u_move, u_dir = u[:, :G], u[:, G : 2 * G], u[:, 2 * G :].reshape(-1, G, 4)
-        cand = self.step_table[e2, self.cpos]  # (B, G, 4) neighbour cells
-        ahead = AHEAD[pos, heading][:, None]
-        sel = self.target_sel  # (B, 3, G): chase the player, ambush ahead of it, or hold a corner
-        target = np.where(sel[:, 0], pos[:, None], np.where(sel[:, 1], ahead, self.corner))  # sel is one-hot
-        dist2 = _MANHATTAN2[cand, target[..., None]]  # twice the distance
-        scared = self.fright > 0
-        any_scared = np.count_nonzero(scared)
-        if any_scared:
-            dist2 = np.where(scared[:, None, None], -dist2, dist2)
-        # Distances differ by whole cells, so weight 2 makes a greedy chaser's choice the nearest way.
-        score = u_dir - (u_greedy < self.greed)[..., None] * dist2 + self.exit_penalty[e2, self.cpos, self.cdir]
-        cd = score.argmax(-1)
-        speed = (
-            np.where(scared[:, None], 0.5 * self.cspeed, self.cspeed) if any_scared else self.cspeed
-        )
-        self.release -= 1
-        moves = (u_move < speed) & (self.release <= 0)
-        old_c = self.cpos
-        self.cdir = np.where(moves, cd, self.cdir)
-        self.cpos = np.where(moves, self.step_table[e2, old_c, cd], old_c)
-
-        # Collisions: same cell, or player and chaser swapped cells.
-        p = pos[:, None]
-        meet = (self.cpos == p) | ((self.cpos == old_pos[:, None]) & (old_c == p))
-        if np.count_nonzero(meet):
-            self._meet(meet, scared)
-        if any_scared:
-            self.fright -= scared
-
-        # Fruit.
-        if np.count_nonzero(self.fruit_t):
-            self.fruit_t -= self.fruit_t > 0
-            got = (self.fruit_t > 0) & (self.fruit_pos == self.pos)
-            if np.count_nonzero(got):
-                self.score += np.where(got, self.fruit_value, 0)
-                self.fruit_t[got] = 0
-                self.emit("fruit", got)
-
-    def _eat(self, kind: np.ndarray, pos: np.ndarray) -> None:
-        envs = self._envs
-        ate = kind > 0
-        power = kind == 2
-        self.pellets[envs, pos] = 0
-        self.left -= ate
-        self.score += _PELLET_POINTS[kind]
-        self.emit("pellet", kind == 1)
-        if np.count_nonzero(power):
-            self.fright = np.where(power, self.fright_len, self.fright)
-            self.emit("power", power)
-        # Erase the pellet from the static layer.
-        idx = np.nonzero(ate)[0]
-        # (4, M) pixel indices: put() cycles the M envs' floor colours along each row.
-        put_pixels(self.background, _SPOT[:, None] + (self._pix[idx] + PELLET_PIX[pos[idx]]), self.packed[idx, FLOOR])
-        spawn = ate & (self.left == self.fruit_next) & (self.fruit_t == 0)
-        if np.count_nonzero(spawn):
-            self._spawn_fruit(spawn)
-        clear = ate & (self.left == 0)
-        if np.count_nonzero(clear):
-            for i in np.nonzero(clear)[0]:
-                self.score[i] += 500
-                self._new_maze(i, self.rngs[i])
-            self.emit("clear", clear)
-
-    def _spawn_fruit(self, spawn: np.ndarray) -> None:
-        for i in np.nonzero(spawn)[0]:
+    def on_request(self, i: int, code: int, rng: np.random.Generator) -> None:
+        """A fruit's cell (the player may be on it: then it is eaten), or a new maze."""
+        if code & NEW_MAZE:
+            self._new_maze(i, rng)
+            self.release[i] -= 1  # the clearing step counts for the chasers' release, as every step
+        elif code & FRUIT_CELL:
             open_cells = np.flatnonzero(~self.walls[i])
-            self.fruit_pos[i] = open_cells[int(self.rngs[i].integers(len(open_cells)))]
-            self.fruit_t[i] = FRUIT_STEPS
-            self.fruit_next[i] = int(self.total[i] * 0.3)
-        self.emit("fruit_spawn", spawn)
-
-    def _meet(self, meet: np.ndarray, scared: np.ndarray) -> None:
-        eaten = meet & scared[:, None]
-        if np.count_nonzero(eaten):
-            self.cpos = np.where(eaten, self.cstart, self.cpos)
-            self.score += 200 * eaten.sum(1)
-            self.emit("eat_chaser", eaten.sum(1))
-        dead = (meet & ~scared[:, None]).any(1)
-        if np.count_nonzero(dead):
-            self.lives -= dead
-            self.emit("death", dead)
-            self._restart(dead)
-            for i in np.nonzero(dead)[0]:
-                self._draw_lives(i)
-
-    # ------------------------------------------------------------------ scalar twins (single env)
-    def update_one(self, action: int) -> None:
-        """Scalar twin of :meth:`update` for the single game: the same rules in the same order.
-
-        Plain Python over element 0 of the state arrays. Where ``update`` reads ``pos`` and
-        ``heading`` after a rare helper that restarts the game (a cleared maze, a death), it sees the
-        restarted values through the arrays it aliases; the twin re-reads them from the arrays there.
-        """
-        if self._tables_one is None:
-            self._tables_one = (self.step_table[0].tolist(), self.exit_penalty[0].tolist())
-        step_table, exit_penalty = self._tables_one
-        # Player: turn as soon as the asked way is open, then move on if the way ahead is open.
-        old_pos = self.pos.item()
-        heading = self.turn_table.item(0, old_pos, self.dir.item(), action)
-        pos = step_table[old_pos][heading]
-        self.dir[0] = heading
-        self.pos[0] = pos
-
-        # Pellets.
-        kind = self.pellets.item(0, pos)
-        if kind:
-            self._eat_one(kind, pos)
-            if self._tables_one is None:  # the maze was cleared: new maze, everybody restarted
-                self._tables_one = (self.step_table[0].tolist(), self.exit_penalty[0].tolist())
-                step_table, exit_penalty = self._tables_one
-                pos, heading = self.pos.item(), self.dir.item()
-
-        # Chasers: greedy towards their target with probability greed, else a random open way.
-        G = self.n_chasers
-        u = self.rand_one(6 * G)
-        u_greedy, u_move, u_dir = u[:G], u[G : 2 * G], u[2 * G :]  # u_dir[4 * g + d]
-        old_c = self.cpos[0].tolist()
-        cdir = self.cdir[0].tolist()
-        ahead = _AHEAD[pos][heading]
-        scared = self.fright.item() > 0
-        # Twice the distance, negated while frightened (run away): update's dist2.
-        weight = -2 if scared else 2
-        greed = self.greed[0].tolist()
-        speed = self.cspeed[0].tolist()
-        mode = self.mode[0].tolist()  # target_sel is its one-hot: chase the player, ambush ahead, corner
-        corner = self.corner[0].tolist()
-        release = self.release[0].tolist()
-        cpos = list(old_c)
-        meet = False
-        for g in range(G):
-            cand = step_table[old_c[g]]  # the 4 neighbour cells
-            penalty = exit_penalty[old_c[g]][cdir[g]]
-            target = pos if mode[g] == 0 else ahead if mode[g] == 1 else corner[g]
-            manhattan = _MANHATTAN_L[target]
-            greedy = u_greedy[g] < greed[g]
-            best, cd = 0.0, 0
-            for d in range(4):  # argmax: the first of the highest scores
-                dist2 = weight * manhattan[cand[d]] if greedy else 0
-                score = u_dir[4 * g + d] - dist2 + penalty[d]
-                if d == 0 or score > best:
-                    best, cd = score, d
-            release[g] -= 1
-            if u_move[g] < (0.5 * speed[g] if scared else speed[g]) and release[g] <= 0:
-                cdir[g] = cd
-                cpos[g] = cand[cd]
-            # Collisions: same cell, or player and chaser swapped cells.
-            meet = meet or cpos[g] == pos or (cpos[g] == old_pos and old_c[g] == pos)
-        self.release[0] = release
-        self.cdir[0] = cdir
-        self.cpos[0] = cpos
-        if meet:
-            self._meet_one(cpos, old_c, old_pos, pos, scared)
-        if scared:
-            self.fright[0] -= 1
-
-        # Fruit.
-        fruit_t = self.fruit_t.item()
-        if fruit_t:
-            if fruit_t > 0:
-                fruit_t -= 1
-                self.fruit_t[0] = fruit_t
-            if fruit_t > 0 and self.fruit_pos.item() == self.pos.item():
-                self.score[0] += self.fruit_value.item()
-                self.fruit_t[0] = 0
-                self.emit_one("fruit")
-
-    def _eat_one(self, kind: int, pos: int) -> None:
-        """Scalar twin of :meth:`_eat` (``kind`` 1 pellet, 2 power pellet, at cell ``pos``)."""
-        self.pellets[0, pos] = 0
-        self.left[0] -= 1
-        self.score[0] += _PELLET_POINTS_L[kind]
-        if kind == 1:
-            self.emit_one("pellet")
-        else:
-            self.fright[0] = self.fright_len.item()
-            self.emit_one("power")
-        # Erase the pellet from the static layer.
-        put_pixels(self.background, _SPOT_PIX[pos], self.packed[0, FLOOR])
-        left = self.left.item()
-        if left == self.fruit_next.item() and self.fruit_t.item() == 0:
-            self._spawn_fruit(_ONE)
-        if left == 0:
-            self.score[0] += 500
-            self._new_maze(0, self.rngs[0])
-            self.emit_one("clear")
-
-    def _meet_one(self, cpos: list[int], old_c: list[int], old_pos: int, pos: int, scared: bool) -> None:
-        """Scalar twin of :meth:`_meet`: ``fright`` is per game, so every chaser met is eaten or kills."""
-        met = [g for g, c in enumerate(cpos) if c == pos or (c == old_pos and old_c[g] == pos)]
-        if scared:
-            cstart = self.cstart[0].tolist()
-            for g in met:
-                self.cpos[0, g] = cstart[g]
-            self.score[0] += 200 * len(met)
-            self.emit_one("eat_chaser", len(met))
-        else:
-            self.lives[0] -= 1
-            self.emit_one("death")
-            self._restart(_ONE)
-            self._draw_lives(0)
-
-    def draw_one(self, canvas: np.ndarray) -> None:
-        """Scalar twin of :meth:`draw`: static layer, then fruit, chasers and player."""
-        canvas[:] = self.background
-        packed = self.packed[0]
-        if self.fruit_t.item():
-            put_pixels(canvas, _FRUIT_PIX[self.fruit_pos.item()], packed[FRUIT_C])
-        if self.fright.item():
-            colors = packed[FRIGHT : FRIGHT + 1]
-        else:
-            colors = packed[CHASER0 : CHASER0 + self.n_chasers]
-        # (16, G) pixels: put() cycles the G colours along each row, as blit_at does.
-        put_pixels(canvas, _CHASER_PIX[:, self.cpos[0]], colors)
-        put_pixels(canvas, _PLAYER_PIX[self.pos.item()], packed[PLAYER_C])
-
-    def draw(self, canvas: np.ndarray) -> None:
-        """Static layer, then fruit, chasers and player."""
-        canvas[:] = self.background
-        if np.count_nonzero(self.fruit_t):
-            blit_at(
-                canvas,
-                FRUIT,
-                CELL_PIX[self.fruit_pos][:, None],
-                self.color(FRUIT_C),
-                alive=None if self.num_envs == 1 else (self.fruit_t > 0)[:, None],
-            )
-        colors = self.packed[:, CHASER0 : CHASER0 + self.n_chasers]
-        if np.count_nonzero(self.fright):
-            colors = np.where((self.fright > 0)[:, None], self.packed[:, FRIGHT : FRIGHT + 1], colors)
-        blit_at(canvas, CHASER, CELL_PIX[self.cpos], colors)
-        blit_at(canvas, PLAYER, CELL_PIX[self.pos][:, None], self.color(PLAYER_C))
+            self.fruit_pos[i] = open_cells[int(rng.integers(len(open_cells)))]
+            eat_fruit(i, self.e, self.s)
 
 
 _SPOT = np.array([0, 1, 64, 65])  # a 2 x 2 block's pixel offsets on the 64-wide canvas
-_PELLET_POINTS = np.array([0, 10, 50], np.int64)  # by pellet kind: none, pellet, power pellet
-# Tables of the scalar twins: Python lists (indexing a list is far cheaper than an array) and
-# each cell's sprite pixels on the 64-wide canvas (one row view per sprite instead of an add).
-_PELLET_POINTS_L = _PELLET_POINTS.tolist()
-_AHEAD = AHEAD.tolist()
-_MANHATTAN_L = MANHATTAN.tolist()
-_SPOT_PIX = PELLET_PIX[:, None] + _SPOT  # (cells, 4): the 2 x 2 pellet spot
-_PLAYER_PIX = CELL_PIX[:, None] + PLAYER.offsets(64)  # (cells, 12)
-_FRUIT_PIX = CELL_PIX[:, None] + FRUIT.offsets(64)
-_CHASER_PIX = CHASER.offsets(64)[:, None] + CELL_PIX  # (16, cells): column c is a chaser at cell c
-_ONE = np.ones(1, bool)  # the single game's env mask for the batched helpers of rare steps
-_ONE.flags.writeable = False
 _DOC_TABLES = """
     ## Observation Space
 
