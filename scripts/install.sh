@@ -2,9 +2,12 @@
 # Idempotent set-up on a fresh Debian machine: system GL libraries for headless MuJoCo, OpenAL for
 # ViZDoom's sound, a virtual environment in .venv with the CPU torch wheel, and the project with
 # all extras.
+# SEMI_RLLIB=1 builds the Ray RLlib environment instead, in .venv-rllib (SEMI_RLLIB_VENV): ray's
+# rllib extra pins gymnasium 1.2.2, so it never goes into .venv (see docs/rllib.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-VENV="${SEMI_VENV:-.venv}"
+RLLIB="${SEMI_RLLIB:-0}"
+if [ "$RLLIB" = "1" ]; then VENV="${SEMI_RLLIB_VENV:-.venv-rllib}"; else VENV="${SEMI_VENV:-.venv}"; fi
 
 need_apt=()
 for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg libopenal1; do
@@ -28,5 +31,10 @@ PY="$VENV/bin/python"
 "$PY" -m pip install -q --upgrade pip >/dev/null
 # The CPU wheel first: any other torch requirement would pull a multi-GB CUDA build.
 "$PY" -m pip install -q torch==2.13.0
+if [ "$RLLIB" = "1" ]; then
+  "$PY" -m pip install -q -e ".[all,test,rllib]"  # resolves gymnasium to ray's pin, 1.2.2
+  echo "[install] done: $("$PY" -c 'import torch, gymnasium, mujoco, ray; print("torch", torch.__version__, "gymnasium", gymnasium.__version__, "mujoco", mujoco.__version__, "ray", ray.__version__)')"
+  exit 0
+fi
 "$PY" -m pip install -q -e ".[all,test,lint,torchrl,skrl]"  # torchrl, skrl: their integration tests
 echo "[install] done: $("$PY" -c 'import torch, gymnasium, mujoco; print("torch", torch.__version__, "gymnasium", gymnasium.__version__, "mujoco", mujoco.__version__)')"

@@ -53,7 +53,10 @@ import numpy as np
 import torch
 from ray.rllib.core.rl_module.torch import TorchRLModule
 
-from semi_reward import make_reward
+try:
+    from semi_reward.registry import make_reward
+except ImportError:  # releases before the registry module: make_reward lived beside CombinedReward
+    from semi_reward.combined import make_reward
 from semi_reward.normalization import RewardNormalizer, RunningMeanStd
 from semi_reward.wrappers.common import check_mixing
 
