@@ -36,7 +36,8 @@ with ``--report-only``. Its figures, per group, env and reward, over the finishe
   averaged over the last quarter of the iterations;
 * **convergence iteration**: the number of PPO updates before the metric, smoothed over 3
   iterations, first covers 90 % of the way from its first value to its final value (0 when the
-  final value is not above the first, e.g. a random policy);
+  final value is not above the first, e.g. a random policy; the last iteration when the smoothed
+  metric never gets there);
 * the SEMI alignment accuracy of the last iteration, where the reward reports one.
 """
 
@@ -281,7 +282,7 @@ def summarize_run(rows: Sequence[Mapping[str, float]], metric: str) -> dict[str,
     conv = 0
     if final > start:
         target = start + 0.9 * (final - start)
-        conv = next(i for i, v in enumerate(smoothed) if math.isfinite(v) and v >= target)
+        conv = next((i for i, v in enumerate(smoothed) if math.isfinite(v) and v >= target), n - 1)
     out = {"final": final, "convergence_iteration": float(conv), "iterations": float(n), "mean": float(np.mean(finite))}
     acc = [k for k in rows[-1] if k.endswith("alignment_accuracy")] if rows else []
     if acc:

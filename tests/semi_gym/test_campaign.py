@@ -1,0 +1,217 @@
+"""``semi-explore campaign``: parsing, the quick campaign end to end, kill-and-resume equality, the report's figures."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from semi_gym.campaign import QUICK, load_campaign, main, summarize_run
+from semi_gym.explore import ExploreConfig, run_explore
+
+REPO = Path(__file__).resolve().parents[2]
+SMALL_REWARD = {"batch_size": 32, "buffer_size": 256, "learning_starts": 32, "train_freq": 32}
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return path
+
+
+CAMPAIGN = """
+name = "tiny"
+seeds = [0, 1]
+[defaults]
+steps = 4096
+[[group]]
+name = "intrinsic"
+envs = ["SEMI/Paddle-AV-v0"]
+rewards = ["random", "semi-pa"]
+[[group]]
+name = "extrinsic"
+envs = ["SEMI/Paddle-AV-v0"]
+rewards = ["none"]
+extrinsic_coef = 1.0
+"""
+
+
+def test_load_campaign_expands_the_grid_seed_major_with_group_options(tmp_path: Path) -> None:
+    campaign = load_campaign(_write(tmp_path, CAMPAIGN), tmp_path / "out")
+    assert [r.run_id for r in campaign.runs] == [
+        "intrinsic/SEMI-Paddle-AV-v0/random/s0", "intrinsic/SEMI-Paddle-AV-v0/semi-pa/s0",
+        "extrinsic/SEMI-Paddle-AV-v0/none/s0", "intrinsic/SEMI-Paddle-AV-v0/random/s1",
+        "intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1", "extrinsic/SEMI-Paddle-AV-v0/none/s1"]
+    by_id = {r.run_id: r.config for r in campaign.runs}
+    assert by_id["extrinsic/SEMI-Paddle-AV-v0/none/s1"].extrinsic_coef == 1.0
+    assert by_id["intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"].extrinsic_coef == 0.0
+    assert by_id["intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"].steps == 4096
+    assert Path(by_id["intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"].out) == tmp_path / "out/intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"
+    quick = load_campaign(_write(tmp_path, CAMPAIGN), tmp_path / "q", quick=True)
+    assert len(quick.runs) == 3 and all(r.seed == 0 and r.config.steps == QUICK["steps"] for r in quick.runs)
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("name = 'x'\n[defaults]\nstepz = 3\n[[group]]\nname='g'\nenvs=['a']\nrewards=['b']", "stepz.*did you mean 'steps'"),
+    ("name = 'x'\n", "no \\[\\[group\\]\\]"),
+    ("name = 'x'\n[[group]]\nname = 'g'\nenvs = ['SEMI/Paddle-AV-v0']", "needs a name, envs and rewards"),
+    ("name = [", "not valid TOML"),
+    ("[[group]]\nname='g'\nenvs=['SEMI/Paddle-AV-v0']\nrewards=['icm']\nsteps=0", "--steps must be a positive"),
+])
+def test_load_campaign_refuses_bad_files_naming_the_problem(tmp_path: Path, text: str, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        load_campaign(_write(tmp_path, text), tmp_path / "out")
+
+
+def test_summarize_run_final_and_convergence_iteration() -> None:
+    ramp = [{"timesteps": float(i), "m": float(min(i, 10)) / 10} for i in range(20)]
+    s = summarize_run(ramp, "m")
+    assert s["final"] == pytest.approx(1.0)
+    # smoothed (trailing 3) first reaches 0.9 at iteration 10: (0.9 + 1.0 + 0.8) / 3 = 0.9
+    assert s["convergence_iteration"] == 10
+    flat = [{"m": 0.2} for _ in range(8)]
+    assert summarize_run(flat, "m")["convergence_iteration"] == 0
+    falling = [{"m": 1.0 - i / 10} for i in range(8)]
+    assert summarize_run(falling, "m")["convergence_iteration"] == 0
+    gaps = [{"m": math.nan}, {"m": 0.0}, {"m": math.nan}, {"m": 1.0}]
+    assert summarize_run(gaps, "m")["final"] == 1.0
+    assert summarize_run(gaps, "m")["convergence_iteration"] == 3  # smoothed 0.5 < 0.9: never, so the last
+    assert math.isnan(summarize_run([{"m": math.nan}], "m")["final"])
+
+
+def test_quick_campaign_writes_the_tables_and_a_rerun_skips_finished_runs(tmp_path: Path, capsys) -> None:
+    path = _write(tmp_path, CAMPAIGN)
+    out = tmp_path / "out"
+    assert main([str(path), "--quick", "--out", str(out), "--jobs", "2"]) == 0
+    for name in ("report.md", "summary.csv", "runs.csv", "curves_intrinsic_SEMI-Paddle-AV-v0.png",
+                 "curves_extrinsic_SEMI-Paddle-AV-v0.png"):
+        assert (out / name).stat().st_size > 0, name
+    report = (out / "report.md").read_text()
+    assert "| semi-pa | 1 |" in report and "| random | 1 |" in report and "| none | 1 |" in report
+    summary = (out / "summary.csv").read_text().splitlines()
+    assert len(summary) == 4  # header + 3 (group, env, reward)
+    runs = (out / "runs.csv").read_text().splitlines()
+    assert len(runs) == 1 + 3 * 2  # every run's 2 iterations
+    result = json.loads((out / "intrinsic/SEMI-Paddle-AV-v0/semi-pa/s0/result.json").read_text())
+    assert result["metric"] == "extrinsic_return" and "torch" in result["versions"]
+    assert not (out / "intrinsic/SEMI-Paddle-AV-v0/semi-pa/s0/checkpoint").exists()
+    capsys.readouterr()
+    assert main([str(path), "--quick", "--out", str(out)]) == 0
+    assert "3 finished, 0 to run" in capsys.readouterr().out
+
+
+def _config(out: Path, reward: str = "semi-pa", **kw) -> ExploreConfig:
+    return ExploreConfig(env="SEMI/Paddle-AV-v0", reward=reward, steps=6 * 2 * 32, n_envs=2, n_steps=32,
+                         batch_size=32, n_epochs=2, progress=False, verbose=0, checkpoint_every=1, resume=True,
+                         reward_kwargs=SMALL_REWARD, out=str(out), **kw)
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    import csv
+
+    with (path / "progress.csv").open() as fh:
+        return [{k: v for k, v in row.items() if k != "time_s"} for row in csv.DictReader(fh)]
+
+
+def _policy(path: Path) -> dict[str, torch.Tensor]:
+    with zipfile.ZipFile(path / "agent.zip") as zf:
+        return torch.load(io.BytesIO(zf.read("policy.pth")), weights_only=True)
+
+
+def test_a_killed_run_resumes_to_the_same_result_as_an_uninterrupted_one(tmp_path: Path) -> None:
+    whole = run_explore(_config(tmp_path / "whole"))
+    killed = tmp_path / "killed"
+    spec = tmp_path / "run.json"
+    spec.write_text(json.dumps(dataclasses.asdict(_config(killed))))
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-m", "semi_gym.campaign", "--run", str(spec)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        progress = killed / "progress.csv"
+        if (killed / "checkpoint" / "state.pt").exists() and progress.exists() and len(progress.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    interrupted_rows = len(_rows(killed))
+    assert 2 <= interrupted_rows < 6 and not (killed / "result.json").exists()
+
+    rerun = subprocess.run([sys.executable, "-m", "semi_gym.campaign", "--run", str(spec)], env=env,
+                           capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    assert _rows(killed) == _rows(tmp_path / "whole")
+    assert len(whole.rows) == 6
+    a, b = _policy(tmp_path / "whole"), _policy(killed)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    from semi_reward.persistence import read_file
+
+    na = read_file(tmp_path / "whole" / "reward.pt", "wrapper", "test")["reward"]["nets"]
+    nb = read_file(killed / "reward.pt", "wrapper", "test")["reward"]["nets"]
+    assert na.keys() == nb.keys() and all(torch.equal(na[k], nb[k]) for k in na)
+
+
+@pytest.mark.parametrize("reward", ["icm", "disagreement", "rnd", "none"])
+def test_resume_is_exact_for_every_reward_kind(tmp_path: Path, reward: str, monkeypatch) -> None:
+    whole = run_explore(_config(tmp_path / "whole", reward))
+    import semi_gym.callbacks as callbacks
+
+    original = callbacks.ExplorationCallback._on_rollout_end
+
+    def stop_after_four(self) -> None:
+        original(self)
+        if len(self.rows) == 4:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", stop_after_four)
+    with pytest.raises(KeyboardInterrupt):
+        run_explore(_config(tmp_path / "cut", reward))
+    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", original)
+    resumed = run_explore(_config(tmp_path / "cut", reward))
+    strip = [{k: v for k, v in r.items() if k != "time_s"} for r in whole.rows]
+    again = [{k: v for k, v in r.items() if k != "time_s"} for r in resumed.rows]
+    assert len(strip) == len(again) == 6
+    for x, y in zip(strip, again, strict=True):
+        assert x.keys() == y.keys()
+        assert all(x[k] == y[k] or (math.isnan(x[k]) and math.isnan(y[k])) for k in x), (x, y)
+    pa, pb = whole.model.policy.state_dict(), resumed.model.policy.state_dict()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def test_resume_refuses_a_checkpoint_of_other_options(tmp_path: Path, monkeypatch) -> None:
+    import semi_gym.callbacks as callbacks
+
+    original = callbacks.ExplorationCallback._on_rollout_end
+
+    def stop(self) -> None:
+        original(self)
+        if len(self.rows) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", stop)
+    with pytest.raises(KeyboardInterrupt):
+        run_explore(_config(tmp_path / "r", "rnd"))
+    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", original)
+    with pytest.raises(ValueError, match="other options.*learning_rate.*Fix: rerun with the same options"):
+        run_explore(_config(tmp_path / "r", "rnd", learning_rate=1e-3))
+
+
+def test_random_policy_rows_are_reproducible_and_need_no_reward(tmp_path: Path) -> None:
+    a = run_explore(_config(tmp_path / "a", "random"))
+    b = run_explore(_config(tmp_path / "b", "random"))
+    assert len(a.rows) == 6 and a.model is None and a.reward is None
+    assert [r["extrinsic_return"] for r in a.rows] == [r["extrinsic_return"] for r in b.rows]
+    assert np.isfinite([r["extrinsic_return"] for r in a.rows[1:]]).all()
