@@ -1,0 +1,149 @@
+"""``semi-explore --backend rllib`` on a local Ray instance: env runners for every ``SEMI/`` id, short
+runs on an AV game and on Fetch RGB-D, the output files, and checkpoint -> restore -> the same rewards."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import importlib.util
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ray.rllib")
+pytestmark = pytest.mark.rllib
+
+import gymnasium as gym  # noqa: E402
+import ray  # noqa: E402
+from ray.rllib.algorithms.algorithm import Algorithm  # noqa: E402
+from ray.rllib.core import DEFAULT_MODULE_ID  # noqa: E402
+from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner  # noqa: E402
+from ray.tune.registry import register_env  # noqa: E402
+
+import semi_envs  # noqa: E402
+from semi_gym.explore import ExploreConfig, main, run_explore  # noqa: E402
+from semi_gym.rllib_backend import (  # noqa: E402
+    ENV_NAME,
+    PerEnvSeed,
+    _probe_env,
+    build_algorithm_config,
+    local_reward_module,
+    make_env,
+)
+
+SMALL_REWARD = {"batch_size": 32, "learning_starts": 32, "train_freq": 32}
+HAS = {"ALE": importlib.util.find_spec("ale_py") is not None,
+       "VizDoom": importlib.util.find_spec("vizdoom") is not None}
+
+
+def _small(env: str, **kw) -> ExploreConfig:
+    base = dict(env=env, reward="semi-pa", steps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=1,
+                feature_dim=16, reward_kwargs=SMALL_REWARD, backend="rllib", num_env_runners=1,
+                progress=False, verbose=0)
+    base.update(kw)
+    return ExploreConfig(**base)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
+             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}})
+    register_env(ENV_NAME, make_env)
+    yield
+    ray.shutdown()
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _ids():
+    for env_id in semi_envs.registered_ids():
+        family = next((f for f in HAS if f"-{f}-" in env_id), None)
+        marks = [pytest.mark.skip(reason=f"{family} not installed")] if family and not HAS[family] else []
+        yield pytest.param(env_id, id=env_id, marks=marks)
+
+
+@pytest.mark.parametrize("env_id", list(_ids()))
+def test_every_semi_id_samples_on_an_env_runner(env_id):
+    config = _small(env_id, num_env_runners=0)
+    obs_space, act_space, meta = _probe_env(config)
+    algo_config = build_algorithm_config(config, obs_space, act_space, meta).env_runners(num_envs_per_env_runner=2)
+    runner = SingleAgentEnvRunner(config=algo_config, worker_index=1)
+    try:
+        episodes = runner.sample(num_timesteps=6, random_actions=False)
+        assert sum(len(e) for e in episodes) >= 6
+        first = episodes[0].get_observations(0)
+        assert obs_space.contains(first)
+    finally:
+        runner.stop()
+
+
+def test_each_runner_and_env_gets_its_own_seed():
+    env = gym.make("CartPole-v1")
+    seeds = {PerEnvSeed(env, 7, w).derived_seed(7 + w + i) for w in range(4) for i in range(4)}
+    assert len(seeds) == 16
+    assert PerEnvSeed(env, 7, 1).derived_seed(9) == PerEnvSeed(env, 7, 1).derived_seed(9)
+    assert PerEnvSeed(env, 8, 1).derived_seed(10) != PerEnvSeed(env, 7, 1).derived_seed(9)
+
+
+def test_av_game_run_writes_the_sb3_backends_files(tmp_path):
+    result = run_explore(_small("SEMI/Paddle-AV-v0", out=str(tmp_path)))
+    for name in ("progress.csv", "curve.png", "config.json", "reward.pt", "checkpoint"):
+        assert (tmp_path / name).exists(), name
+    rows = _rows(tmp_path / "progress.csv")
+    assert len(rows) == 2 and result.metric == "extrinsic_return"
+    for col in ("iteration", "timesteps", "time_s", "episodes", "interaction_rate", "extrinsic_return",
+                "reward/perceptual", "reward/action", "reward/total", "reward/intrinsic_reward",
+                "reward/extrinsic_reward", "semi/alignment_accuracy", "semi/alignment_chance", "train/policy_loss"):
+        assert col in rows[-1], col
+    assert int(float(rows[-1]["timesteps"])) >= 256
+    assert float(rows[-1]["reward/perceptual"]) > 0
+    assert 0.0 <= float(rows[-1]["semi/alignment_accuracy"]) <= 1.0
+    assert json.loads((tmp_path / "config.json").read_text())["backend"] == "rllib"
+    from semi_reward import IntrinsicReward
+
+    assert IntrinsicReward.load(tmp_path / "reward.pt").num_observed == result.reward.num_observed
+
+
+def test_fetch_rgbd_run_reports_the_interaction_rate(tmp_path):
+    result = run_explore(_small("SEMI/FetchPush-RGBD-v0", steps=128, out=str(tmp_path)))
+    assert result.metric == "interaction_rate"
+    last = result.rows[-1]
+    assert last["episodes"] >= 2 and 0.0 <= last["interaction_rate"] <= 1.0
+    assert math.isfinite(last["semi/alignment_accuracy"])
+
+
+def test_cli_flags_reach_the_backend(tmp_path):
+    code = main(["--backend", "rllib", "--env", "SEMI/Paddle-AV-v0", "--steps", "128", "--n-steps", "32",
+                 "--num-env-runners", "0", "--num-envs-per-runner", "4", "--batch-size", "64", "--n-epochs", "1",
+                 "--feature-dim", "16", "--reward", "rnd", "--reward-kwargs", json.dumps(SMALL_REWARD),
+                 "--no-progress", "--quiet", "--out", str(tmp_path)])
+    assert code == 0
+    rows = _rows(tmp_path / "progress.csv")
+    assert len(rows) == 1 and int(float(rows[0]["timesteps"])) >= 128  # 1 iteration = 4 envs x 32 steps
+    assert "rnd/loss" in rows[0]
+
+
+def test_checkpoint_restores_the_reward_model(tmp_path):
+    config = _small("SEMI/Paddle-AV-v0", num_env_runners=0, n_steps=32)
+    algo = build_algorithm_config(config, *_probe_env(config)).build_algo()
+    try:
+        algo.train()
+        algo.save_to_path(str(tmp_path / "ckpt"))
+        restored = Algorithm.from_checkpoint(str(tmp_path / "ckpt"))
+        try:
+            episodes = algo.env_runner.sample(num_timesteps=48, force_reset=True)
+            a, b = local_reward_module(algo), local_reward_module(restored)
+            assert a.num_transitions == b.num_transitions > 0
+            pa, pb = (x.learner_group._learner.module[DEFAULT_MODULE_ID].unwrapped() for x in (algo, restored))
+            for _ in range(2):
+                np.testing.assert_array_equal(a.relabel(copy.deepcopy(episodes), pa),
+                                              b.relabel(copy.deepcopy(episodes), pb))
+        finally:
+            restored.stop()
+    finally:
+        algo.stop()
