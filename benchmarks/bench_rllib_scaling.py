@@ -1,0 +1,130 @@
+"""Training throughput of ``semi-explore``: the SB3 backend against RLlib with 1 and 2 env runners.
+
+The same job (PPO with an intrinsic reward, default ``SEMI/FetchPush-RGBD-v0`` with SEMI(PA)) is
+run with ``--backend sb3`` (``--n-envs`` envs in one process) and with ``--backend rllib`` at each
+``--runners`` count, the same total number of envs split over the runners, in one invocation so
+that machine load hits them alike. Reported per arm: env steps per second of the whole training
+loop (sampling, reward scoring and training, PPO updates), measured from the end of the first
+iteration to the end of the last (the first iteration holds start-up: Ray actors, env creation).
+
+It also measures what crosses the network per iteration on a cluster: the sampled episodes
+(env runners -> Learner), the policy weights (Learner -> every env runner) and the reward
+module's checkpoint state (pickled sizes, the way Ray ships them).
+
+Usage (the RLlib arms need ``.venv-rllib``: ``SEMI_RLLIB=1 bash scripts/install.sh``)::
+
+    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py                 # Fetch, 4 iterations
+    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py --env SEMI/Paddle-AV-v0
+
+Writes ``benchmarks/results/rllib_scaling.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import platform
+import tempfile
+from pathlib import Path
+from typing import Any
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def _rate(rows: list[dict[str, float]]) -> float:
+    """Steps per second from the end of the first iteration to the end of the last."""
+    first, last = rows[0], rows[-1]
+    return (last["timesteps"] - first["timesteps"]) / max(last["time_s"] - first["time_s"], 1e-9)
+
+
+def run_arm(args: argparse.Namespace, backend: str, runners: int) -> dict[str, Any]:
+    from semi_gym.explore import ExploreConfig, run_explore
+
+    per_runner = max(1, args.n_envs // max(1, runners))
+    rollout = args.n_envs * args.n_steps
+    with tempfile.TemporaryDirectory() as out:
+        config = ExploreConfig(env=args.env, reward=args.reward, steps=rollout * args.iterations, n_envs=args.n_envs,
+                               n_steps=args.n_steps, backend=backend, num_env_runners=runners,
+                               num_envs_per_runner=per_runner, seed=args.seed, out=out, progress=False, verbose=0)
+        result = run_explore(config)
+    rows = result.rows
+    return {"backend": backend, "env_runners": runners if backend == "rllib" else None,
+            "envs_per_runner": per_runner if backend == "rllib" else args.n_envs,
+            "iterations": len(rows), "steps": rows[-1]["timesteps"], "wall_s": rows[-1]["time_s"],
+            "steps_per_s": _rate(rows)}
+
+
+def network_sizes(args: argparse.Namespace) -> dict[str, float]:
+    """Pickled bytes per iteration: sampled episodes, policy weights, the reward module's state."""
+    import ray
+    from ray.tune.registry import register_env
+
+    from semi_gym.explore import ExploreConfig
+    from semi_gym.rllib_backend import (
+        ENV_NAME,
+        _probe_env,
+        build_algorithm_config,
+        local_reward_module,
+        make_env,
+    )
+
+    config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
+                           backend="rllib", num_env_runners=0, seed=args.seed)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    register_env(ENV_NAME, make_env)
+    algo = build_algorithm_config(config, *_probe_env(config)).build_algo()
+    try:
+        algo.train()
+        episodes = algo.env_runner.sample(num_timesteps=args.n_envs * args.n_steps, force_reset=True)
+        steps = sum(len(e) for e in episodes)
+        weights = algo.learner_group.get_weights(module_ids=["default_policy"])
+        reward_state = local_reward_module(algo).get_state()
+        return {"episodes_bytes_per_step": len(pickle.dumps(episodes)) / steps,
+                "episodes_bytes_per_iteration": len(pickle.dumps(episodes)) / steps * args.n_envs * args.n_steps,
+                "policy_weights_bytes": len(pickle.dumps(weights)),
+                "reward_state_bytes": len(pickle.dumps(reward_state))}
+    finally:
+        algo.stop()
+        ray.shutdown()
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--env", default="SEMI/FetchPush-RGBD-v0")
+    p.add_argument("--reward", default="semi-pa")
+    p.add_argument("--n-envs", type=int, default=4, help="envs in all (SB3: one process; RLlib: split over runners)")
+    p.add_argument("--n-steps", type=int, default=128)
+    p.add_argument("--iterations", type=int, default=4)
+    p.add_argument("--runners", default="1,2", help="RLlib env-runner counts, comma-separated")
+    p.add_argument("--no-sb3", dest="sb3", action="store_false", help="leave the SB3 arm out")
+    p.add_argument("--no-sizes", dest="sizes", action="store_false", help="leave the network sizes out")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=str(RESULTS / "rllib_scaling.json"))
+    args = p.parse_args()
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+    arms = []
+    if args.sb3:
+        arms.append(run_arm(args, "sb3", 0))
+        print(arms[-1], flush=True)
+    for runners in (int(r) for r in args.runners.split(",")):
+        arms.append(run_arm(args, "rllib", runners))
+        print(arms[-1], flush=True)
+    report: dict[str, Any] = {"env": args.env, "reward": args.reward, "n_envs": args.n_envs, "n_steps": args.n_steps,
+                              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}, "arms": arms}
+    if args.sizes:
+        report["network"] = network_sizes(args)
+        print(report["network"], flush=True)
+    print("\n| backend | env runners x envs | steps/s |\n|---|---|---|")
+    for a in arms:
+        layout = f"{a['env_runners']} x {a['envs_per_runner']}" if a["backend"] == "rllib" else f"1 process x {a['envs_per_runner']}"
+        print(f"| {a['backend']} | {layout} | {a['steps_per_s']:.1f} |")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
