@@ -16,11 +16,12 @@ Example:
 from __future__ import annotations
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.combined import CombinedReward, available_rewards, make_reward, register_reward
+from semi_reward.combined import CombinedReward
 from semi_reward.disagreement import Disagreement
 from semi_reward.icm import ICM
 from semi_reward.modalities import MODALITY_KINDS, resolve_modalities
 from semi_reward.normalization import RewardNormalizer
+from semi_reward.registry import available_rewards, make_reward, register_reward
 from semi_reward.rnd import RND
 from semi_reward.semi import SEMI
 from semi_reward.wrappers import IntrinsicRewardWrapper, VectorIntrinsicRewardWrapper

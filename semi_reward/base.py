@@ -1,5 +1,11 @@
 """The interface every intrinsic reward implements, and the machinery they share.
 
+This module is one class, and its size (about 700 lines, half of them docstrings) is the size of
+the contract every reward shares: validation, storage, the training schedule, the fused path and
+persistence all act on one state (counters, buffer, optimizer, RNGs); splitting the class would
+spread that state over several files. Its helpers live in :mod:`semi_reward.utils` (validation),
+:mod:`semi_reward.buffer` and :mod:`semi_reward.persistence` (files, rebuilding, state checks).
+
 :class:`IntrinsicReward` owns what does not depend on the reward's maths:
 
 * resolving the modalities of a ``Dict`` observation space (:mod:`semi_reward.modalities`);
@@ -82,7 +88,6 @@ from __future__ import annotations
 
 import abc
 import contextlib
-import importlib
 import inspect
 import os
 from collections.abc import Iterator, Mapping
@@ -94,8 +99,15 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.buffer import ReplayBuffer
+from semi_reward.feature_cache import FeatureCache
 from semi_reward.modalities import resolve_modalities
-from semi_reward.persistence import read_file, write_file
+from semi_reward.persistence import (
+    check_reward_state,
+    check_saved_spaces,
+    read_file,
+    rebuild_reward,
+    write_file,
+)
 from semi_reward.utils import (
     ActionCodec,
     batch_size_of,
@@ -122,55 +134,6 @@ def resolve_device(device: str | torch.device) -> torch.device:
             "(or 'auto' to take a GPU only when there is one)."
         )
     return dev
-
-
-def rebuild_reward(spec: Mapping[str, Any], base: type, device: str | torch.device | None = None, *,
-                   what: str = "the saved state") -> IntrinsicReward:
-    """Construct (untrained) the reward a :meth:`IntrinsicReward.state_dict` describes.
-
-    ``spec`` needs ``"class"`` (``"module:QualName"``), ``"init_args"`` and ``"init_kwargs"``;
-    ``device``, when given, overrides the saved one. The class must be a subclass of ``base``.
-    Used by :meth:`IntrinsicReward.load` and by :class:`semi_reward.CombinedReward` for its terms.
-    """
-    module, _, qualname = str(spec["class"]).partition(":")
-    klass: Any = importlib.import_module(module)
-    for part in qualname.split("."):
-        klass = getattr(klass, part)
-    if not (isinstance(klass, type) and issubclass(klass, base)):
-        raise TypeError(f"{what} holds a {spec['class']}, not a {base.__name__}")
-    kwargs = dict(spec["init_kwargs"])
-    if device is not None:
-        kwargs["device"] = device
-    return klass(*spec["init_args"], **kwargs)
-
-
-def _check_reward_state(state: Any, what: str) -> None:
-    """Raise when ``state`` is not a reward state (e.g. a wrapper's state or something else)."""
-    if isinstance(state, Mapping) and "reward" in state and "normalizers" in state:
-        raise ValueError(
-            f"{what} is an env wrapper's state (reward + normalizers, written by wrapper.save()), not a "
-            "reward's. Fix: load it with wrapper.load(path) on an IntrinsicRewardWrapper / "
-            "VectorIntrinsicRewardWrapper / VecIntrinsicReward, or pass state['reward'] here."
-        )
-    if not (isinstance(state, Mapping) and "class" in state and "init_args" in state):
-        raise ValueError(
-            f"{what} is not a reward state (got {type(state).__name__}). Fix: pass what "
-            "IntrinsicReward.state_dict() returned, or load files with IntrinsicReward.load(path)."
-        )
-
-
-def _check_spaces(saved: Any, have: Mapping[str, Any], what: str) -> None:
-    """Raise when the saved modality spaces differ from this reward's (``saved`` None: not recorded)."""
-    if not isinstance(saved, Mapping):
-        return
-    if list(saved) != list(have) or any(have[k] != saved[k] for k in saved):
-        diff = [f"{k!r}: saved {saved.get(k)}, here {have.get(k)}" for k in dict.fromkeys([*saved, *have])
-                if saved.get(k) is None or have.get(k) is None or saved.get(k) != have.get(k)]
-        raise ValueError(
-            f"{what} was saved for other observations ({'; '.join(diff[:4])}). Fix: load it into a reward "
-            "built for the env it was trained on (same observation keys, shapes and dtypes, e.g. the "
-            "same image_size and frame stack)."
-        )
 
 
 class IntrinsicReward(abc.ABC):
@@ -370,33 +333,70 @@ class IntrinsicReward(abc.ABC):
         out["total"] = total.detach().float().cpu().numpy()
         return out
 
-    def score_and_observe(self, obs, actions, next_obs) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
+    def score_and_observe(self, obs, actions, next_obs, *, exact: bool = False,
+                          ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
         """:meth:`score` a batch, then :meth:`observe` it (store, train when due), in one call.
 
-        With ``train_on="new"``, when the training round this batch triggers covers exactly this
-        batch, the rewards come from the training forward passes (see the module docstring).
+        The batch is validated once. With ``train_on="new"``, when the training round this batch
+        triggers covers exactly this batch, the rewards come from the training forward passes
+        (see the module docstring).
+
+        Args:
+            obs, actions, next_obs: as in :meth:`score` and :meth:`observe`.
+            exact: take the fused path only where its numbers are those of :meth:`score` then
+                :meth:`observe`: one minibatch holds the whole batch, and the reward's training
+                pass scores as :meth:`score` does (:meth:`_fused_scores_exact`). The env wrappers
+                pass ``True``.
 
         Returns:
             ``(scores, metrics)``: what :meth:`score` and :meth:`observe` return.
+
+        A subclass that overrides :meth:`score` or :meth:`observe` gets them called, in that order.
         """
-        given = tuple(f for f, v in (("obs", obs), ("actions", actions), ("next_obs", next_obs)) if v is not None)
-        fields = tuple(set(self.buffer_fields) | set(self.score_fields) | set(given))
-        o, a, n = self._validate(obs, actions, next_obs, fields)
+        if not self._base_entry_points():
+            return self.score(obs, actions, next_obs), self.observe(obs, actions, next_obs)
+        o, a, n = self._validate(obs, actions, next_obs, self._score_and_observe_fields(obs, actions, next_obs))
+        return self._score_and_observe_validated(o, a, n, exact)
+
+    def _base_entry_points(self) -> bool:
+        """Whether ``score``, ``observe`` and ``score_and_observe`` are this class's own (not overridden)."""
+        cls = type(self)
+        return (cls.score is IntrinsicReward.score and cls.observe is IntrinsicReward.observe
+                and cls.score_and_observe is IntrinsicReward.score_and_observe)
+
+    def _score_and_observe_fields(self, obs, actions, next_obs) -> tuple[str, ...]:
+        """Fields :meth:`score_and_observe` validates: those scored, those stored, and any passed."""
+        given = {f for f, v in (("obs", obs), ("actions", actions), ("next_obs", next_obs)) if v is not None}
+        return tuple(f for f in ("obs", "actions", "next_obs")
+                     if f in self.buffer_fields or f in self.score_fields or f in given)
+
+    def _score_and_observe_validated(self, o, a, n, exact: bool = False,
+                                     ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
+        """:meth:`score_and_observe` after validation."""
         b = batch_size_of(n if n is not None else o)
-        if not self._fuses(b):
+        if not self._fuses(b, exact):
             scores = self._score_validated(o, a, n)
             return scores, self._observe_validated(o, a, n)
         return self._fused_score_and_observe(o, a, n, b)
 
-    def _fuses(self, b: int) -> bool:
-        """Whether the round that ``b`` new rows trigger trains on exactly those rows, in one epoch."""
+    def _fuses(self, b: int, exact: bool = False) -> bool:
+        """Whether the round that ``b`` new rows trigger trains on exactly those rows, in one epoch
+        (``exact``: in one minibatch, and the fused scores are :meth:`score`'s)."""
         if self.train_on != "new" or type(self)._loss_and_score is IntrinsicReward._loss_and_score:
             return False
         if self._untrained or self._since_train or b > self.buffer.capacity or self.gradient_steps == 0:
             return False
         if self.num_observed + b < self.learning_starts or b % self.train_freq:
             return False
-        return self.gradient_steps * (b // self.train_freq) * self.batch_size >= b
+        steps = self.gradient_steps * (b // self.train_freq)
+        if exact and not (steps == 1 and self._fused_scores_exact()):
+            return False
+        return steps * self.batch_size >= b
+
+    def _fused_scores_exact(self) -> bool:
+        """Whether a fused round of one minibatch gives :meth:`score`'s rewards and :meth:`observe`'s
+        training (a reward that implements :meth:`_loss_and_score` says so; default ``False``)."""
+        return False
 
     def _fused_score_and_observe(self, o, a, n, b: int):
         self._store(o, a, n, b)
@@ -555,7 +555,12 @@ class IntrinsicReward(abc.ABC):
             "generator": self.generator.get_state(),
             "buffer": self.buffer.state_dict(include_data=include_buffer),
             "extra": self._extra_state(),
+            "feature_cache": self._feature_cache().state_dict() if include_buffer and self._feature_cache() else None,
         }
+
+    def _feature_cache(self) -> FeatureCache | None:
+        cache = getattr(self, "cache", None)
+        return cache if isinstance(cache, FeatureCache) else None
 
     def modality_spaces(self) -> dict[str, spaces.Space]:
         """``{key: space}`` of the observation keys the reward reads (saved, and checked on load)."""
@@ -567,7 +572,7 @@ class IntrinsicReward(abc.ABC):
         Checks that ``state`` is a reward state (not a wrapper's), of this reward's class, format,
         observation space (the modality keys' spaces) and network shapes.
         """
-        _check_reward_state(state, what)
+        check_reward_state(state, what)
         mine = f"{type(self).__module__}:{type(self).__qualname__}"
         if state["class"] != mine:
             raise ValueError(
@@ -579,7 +584,7 @@ class IntrinsicReward(abc.ABC):
                 f"unknown reward state format {state.get('format')!r} (this version reads format {_FORMAT}). "
                 "Fix: load a file written by IntrinsicReward.save / state_dict() of this semi_reward version."
             )
-        _check_spaces(state.get("modality_spaces"), self.modality_spaces(), what)
+        check_saved_spaces(state.get("modality_spaces"), self.modality_spaces(), what)
         capacity = (state.get("buffer") or {}).get("capacity", self.buffer.capacity)
         if int(capacity) != self.buffer.capacity:
             raise ValueError(
@@ -619,6 +624,8 @@ class IntrinsicReward(abc.ABC):
         self.buffer.load_state_dict(state["buffer"])
         self._untrained = min(int(c.get("untrained", 0)), len(self.buffer))
         self._load_extra_state(state.get("extra", {}))
+        if state.get("feature_cache") is not None and self._feature_cache() is not None:
+            self._feature_cache().load_state_dict(state["feature_cache"])  # type: ignore[union-attr]
         self.nets.eval()
 
     def save(self, path: str | os.PathLike, include_buffer: bool = False) -> None:
@@ -652,12 +659,12 @@ class IntrinsicReward(abc.ABC):
         """
         what = repr(os.fspath(path))
         state = read_file(path, "reward", f"{cls.__name__}.load")
-        _check_reward_state(state, what)
+        check_reward_state(state, what)
         if observation_space is not None:
             keys = state.get("modality_spaces")
             if isinstance(keys, Mapping):
                 have = {k: observation_space.spaces.get(k) for k in keys} if isinstance(observation_space, spaces.Dict) else {}
-                _check_spaces(keys, have, what)
+                check_saved_spaces(keys, have, what)
         obj = rebuild_reward(state, cls, device, what=what)
         try:
             obj.check_state_dict(state, what)

@@ -21,16 +21,16 @@ Defaults and choices, after the authors' code (``pathak22/exploration-by-disagre
   diverse); squared error averaged over feature dimensions;
 * forward models: MLPs ``[phi, a] -> 256 -> 256 -> F`` with the action concatenated to the input
   of every layer and leaky ReLUs (theirs: 512 wide with residual blocks), evaluated together as
-  one batched matrix product (:class:`semi_reward.baseline_nets.EnsembleMLP`);
+  one batched matrix product (:class:`semi_reward.layers.EnsembleMLP`);
 * Adam ``learning_rate=1e-3`` (the base default; theirs is 1e-4 with 3 PPO epochs per rollout);
 * schedule from :class:`semi_reward.base.IntrinsicReward`: one minibatch of 256 every 256 new
   transitions.
 * Speed: the encoder is frozen, so the features of every frame are computed once and reused for
-  scoring and training (:class:`semi_reward.baseline_nets.FeatureCache`, exact). With
+  scoring and training (:class:`semi_reward.feature_cache.FeatureCache`, exact). With
   ``train_on="new"``, :meth:`score_and_observe` on a rollout encodes its frames once, trains the
   epoch on those features (no cache lookups) and takes each reward, the ensemble's variance, from
   the training forward pass of its minibatch before the gradient step (see :mod:`semi_reward.base`).
-* Audio goes through :class:`semi_reward.baseline_nets.LogMelAudioEncoder` (``audio_encoder="stft"``
+* Audio goes through :class:`semi_reward.baseline_encoders.LogMelAudioEncoder` (``audio_encoder="stft"``
   for SEMI's encoder).
 
 Example:
@@ -61,12 +61,9 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.baseline_nets import (
-    EnsembleMLP,
-    FeatureCache,
-    build_baseline_encoder,
-    fused_features,
-)
+from semi_reward.baseline_encoders import build_baseline_encoder, fused_features
+from semi_reward.feature_cache import FeatureCache
+from semi_reward.layers import EnsembleMLP
 from semi_reward.utils import require_int
 
 __all__ = ["Disagreement", "ActionConditionedEnsemble", "ensemble_variance"]
@@ -125,8 +122,8 @@ class Disagreement(IntrinsicReward):
         ensemble_size: number of forward models (at least 2).
         hidden_dim: hidden width of each forward model.
         keep_prob: fraction of each minibatch every model trains on (drawn per model).
-        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_nets`).
-        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_nets.LogMelAudioEncoder`) or
+        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_encoders`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_encoders.LogMelAudioEncoder`) or
             ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
@@ -193,6 +190,10 @@ class Disagreement(IntrinsicReward):
         phi, phi_next = context[0].index_select(0, pos), context[1].index_select(0, pos)
         loss, metrics, preds = self._ensemble_loss(phi, batch["actions"], phi_next)
         return loss, metrics, {"ensemble_variance": ensemble_variance(preds.detach())}
+
+    def _fused_scores_exact(self) -> bool:
+        # one minibatch: its training pass predicts with the weights score() uses, on the same features
+        return True
 
     def _ensemble_loss(self, phi: torch.Tensor, actions: torch.Tensor, phi_next: torch.Tensor):
         preds = self.nets["ensemble"](phi, self.action_codec.encode(actions))

@@ -53,6 +53,7 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.modalities import MODALITY_KINDS, image_layout
+from semi_reward.running_stats import RunningWhitening
 from semi_reward.utils import usable_bounds
 
 __all__ = [
@@ -61,7 +62,9 @@ __all__ = [
     "VectorEncoder",
     "MultiModalEncoder",
     "build_encoder",
+    "WhitenedEncoder",
 ]
+
 
 def _finite_bounds(space: spaces.Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Flat ``low``, ``high`` (float64) and their :func:`~semi_reward.utils.usable_bounds` mask."""
@@ -283,3 +286,30 @@ class MultiModalEncoder(nn.Module):
     def stacked(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Features of all modalities stacked in modality order: ``(B, M, feature_dim)``."""
         return torch.stack([self.encoders[k](obs[k]) for k in self.keys], dim=1)
+
+
+class WhitenedEncoder(nn.Module):
+    """A :class:`~semi_reward.encoders.ConvEncoder` or :class:`~semi_reward.encoders.AudioEncoder`
+    whose network sees its preprocessed input whitened by :class:`RunningWhitening`."""
+
+    def __init__(self, encoder: nn.Module, space: spaces.Box):
+        super().__init__()
+        if isinstance(encoder, ConvEncoder):
+            self._front = "preprocess"
+        elif isinstance(encoder, AudioEncoder):
+            self._front = "spectrogram"
+        else:
+            raise TypeError(f"cannot whiten the inputs of {type(encoder).__name__}")
+        self.encoder = encoder
+        with torch.no_grad():
+            probe = getattr(encoder, self._front)(torch.zeros((1, *space.shape), dtype=torch.from_numpy(
+                np.zeros(0, dtype=space.dtype)).dtype))
+        self.whiten = RunningWhitening(tuple(probe.shape[1:]))
+        self._channels_last = probe.dim() == 4
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = self.whiten(getattr(self.encoder, self._front)(x))
+        if self._channels_last:  # keep the fast conv layout of ConvEncoder
+            h = h.contiguous(memory_format=torch.channels_last)
+        enc = self.encoder
+        return enc.head(enc.pool(enc.convs(h)).flatten(1))

@@ -8,7 +8,7 @@ is the forward model's error in feature space,
 
 and the networks minimise ``(1 - beta) * L_inverse + beta * L_forward`` with ``beta = 0.2``.
 
-Multisensory: phi is one encoder per modality (:func:`semi_reward.baseline_nets.build_baseline_encoder`)
+Multisensory: phi is one encoder per modality (:func:`semi_reward.baseline_encoders.build_baseline_encoder`)
 whose features are fused by their mean (the SEMI paper's Eq. 3 with every modality present), so
 the forward model predicts the fused features of sight and sound together.
 
@@ -37,7 +37,7 @@ Defaults and choices (the paper's where it gives them):
 * Speed, exact: inside a minibatch every distinct frame is encoded once (within a segment, O_{t+1}
   of one transition is O_t of the next one of the same env, so a segment of L transitions of B
   envs has L + B frames, not 2L); when scoring, features of frames already encoded with the
-  current weights are reused (:class:`semi_reward.baseline_nets.FeatureCache`: O_t at step t is
+  current weights are reused (:class:`semi_reward.feature_cache.FeatureCache`: O_t at step t is
   O_{t+1} of step t-1), so scoring encodes each frame once. With random features the cache also
   serves training.
 * Speed, rollouts: with ``train_on="new"`` (one epoch over each rollout, Pathak et al.'s and
@@ -49,7 +49,7 @@ Defaults and choices (the paper's where it gives them):
   transitions has 65 distinct frames however the envs' rows interleave (64 + n_envs for segments
   of consecutive rows): about 8% less training work with 8 envs; the frame digests are computed
   once per rollout.
-* Audio goes through :class:`semi_reward.baseline_nets.LogMelAudioEncoder` (40 log-mel bands into
+* Audio goes through :class:`semi_reward.baseline_encoders.LogMelAudioEncoder` (40 log-mel bands into
   a 32-channel 1D ConvNet; ``audio_encoder="stft"`` for SEMI's encoder).
 
 Example:
@@ -79,8 +79,10 @@ import torch
 from gymnasium import spaces
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.baseline_nets import FeatureCache, build_baseline_encoder, fused_features, mlp
+from semi_reward.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.buffer import ReplayBuffer
+from semi_reward.feature_cache import FeatureCache
+from semi_reward.layers import mlp
 from semi_reward.utils import require_int
 
 __all__ = ["ICM", "SegmentReplayBuffer"]
@@ -138,8 +140,8 @@ class ICM(IntrinsicReward):
         hidden_dim: hidden width of the forward and inverse models.
         random_features: freeze the encoder at random initialisation and drop the inverse model.
         segment_length: consecutive stored transitions per minibatch segment (1: independent).
-        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_nets`).
-        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_nets.LogMelAudioEncoder`) or
+        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_encoders`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_encoders.LogMelAudioEncoder`) or
             ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
@@ -237,6 +239,10 @@ class ICM(IntrinsicReward):
         loss, metrics, errors = self._loss_and_errors(batch, digests)
         return loss, metrics, {"forward_error": errors.detach()}
 
+    def _fused_scores_exact(self) -> bool:
+        # one minibatch: its forward errors are computed before the gradient step, as score()'s
+        return True
+
     def _fused_context(self, obs, actions, next_obs):
         # one digest per frame of the rollout, reused by every minibatch's de-duplication
         if self.random_features:
@@ -250,10 +256,13 @@ class ICM(IntrinsicReward):
         segment of ``segment_length`` transitions of one env has ``segment_length + 1`` distinct
         frames wherever the envs' rows sit in the batch (8 interleaved envs: 65 instead of 72
         frames per 64 transitions). Segments are shuffled, then cut into minibatches, as in
-        :meth:`SegmentReplayBuffer.epoch_indices`. Without digests: the buffer's own epoch.
+        :meth:`SegmentReplayBuffer.epoch_indices`. Without digests, or for a single minibatch: the
+        buffer's own epoch.
         """
-        if context is None:
-            return super()._epoch_batches(rows, steps, context)
+        if context is None or steps == 1:
+            # no digests, or one minibatch, which a fused round fills with every row (the chaining
+            # cannot change its frames): the buffer's own epoch, the one an unfused round draws
+            return super()._epoch_batches(rows, steps, None)
         d_obs, d_next = context
         successors: dict[bytes, list[int]] = {}
         for j in range(len(rows) - 1, -1, -1):

@@ -1,4 +1,5 @@
-"""Files written by ``save``: a kind tag, a checksum, and clear errors for the wrong or a damaged file.
+"""Files written by ``save``: a kind tag, a checksum, and clear errors for the wrong or a damaged file;
+rebuilding a reward from its state, and the checks a state passes before it is loaded.
 
 Two kinds of file exist:
 
@@ -30,16 +31,21 @@ Example:
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import pickle
 import zipfile
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-__all__ = ["FILE_FORMAT", "KINDS", "state_digest", "write_file", "read_file", "file_kind_of", "DamagedFileError"]
+if TYPE_CHECKING:  # the reward class imports this module
+    from semi_reward.base import IntrinsicReward
+
+__all__ = ["FILE_FORMAT", "KINDS", "state_digest", "write_file", "read_file", "file_kind_of", "DamagedFileError",
+           "rebuild_reward", "check_reward_state", "check_saved_spaces"]
 
 FILE_FORMAT = 2
 #: what each file kind holds and how to read it back.
@@ -168,3 +174,52 @@ def read_file(path: str | os.PathLike, kind: str, caller: str) -> dict:
             f"counters) changed after it was written. Nothing was loaded. {fix}"
         )
     return dict(state)
+
+
+def rebuild_reward(spec: Mapping[str, Any], base: type, device: str | torch.device | None = None, *,
+                   what: str = "the saved state") -> IntrinsicReward:
+    """Construct (untrained) the reward a :meth:`IntrinsicReward.state_dict` describes.
+
+    ``spec`` needs ``"class"`` (``"module:QualName"``), ``"init_args"`` and ``"init_kwargs"``;
+    ``device``, when given, overrides the saved one. The class must be a subclass of ``base``.
+    Used by :meth:`IntrinsicReward.load` and by :class:`semi_reward.CombinedReward` for its terms.
+    """
+    module, _, qualname = str(spec["class"]).partition(":")
+    klass: Any = importlib.import_module(module)
+    for part in qualname.split("."):
+        klass = getattr(klass, part)
+    if not (isinstance(klass, type) and issubclass(klass, base)):
+        raise TypeError(f"{what} holds a {spec['class']}, not a {base.__name__}")
+    kwargs = dict(spec["init_kwargs"])
+    if device is not None:
+        kwargs["device"] = device
+    return klass(*spec["init_args"], **kwargs)
+
+
+def check_reward_state(state: Any, what: str) -> None:
+    """Raise when ``state`` is not a reward state (e.g. a wrapper's state or something else)."""
+    if isinstance(state, Mapping) and "reward" in state and "normalizers" in state:
+        raise ValueError(
+            f"{what} is an env wrapper's state (reward + normalizers, written by wrapper.save()), not a "
+            "reward's. Fix: load it with wrapper.load(path) on an IntrinsicRewardWrapper / "
+            "VectorIntrinsicRewardWrapper / VecIntrinsicReward, or pass state['reward'] here."
+        )
+    if not (isinstance(state, Mapping) and "class" in state and "init_args" in state):
+        raise ValueError(
+            f"{what} is not a reward state (got {type(state).__name__}). Fix: pass what "
+            "IntrinsicReward.state_dict() returned, or load files with IntrinsicReward.load(path)."
+        )
+
+
+def check_saved_spaces(saved: Any, have: Mapping[str, Any], what: str) -> None:
+    """Raise when the saved modality spaces differ from this reward's (``saved`` None: not recorded)."""
+    if not isinstance(saved, Mapping):
+        return
+    if list(saved) != list(have) or any(have[k] != saved[k] for k in saved):
+        diff = [f"{k!r}: saved {saved.get(k)}, here {have.get(k)}" for k in dict.fromkeys([*saved, *have])
+                if saved.get(k) is None or have.get(k) is None or saved.get(k) != have.get(k)]
+        raise ValueError(
+            f"{what} was saved for other observations ({'; '.join(diff[:4])}). Fix: load it into a reward "
+            "built for the env it was trained on (same observation keys, shapes and dtypes, e.g. the "
+            "same image_size and frame stack)."
+        )

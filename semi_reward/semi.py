@@ -164,16 +164,24 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from gymnasium import spaces
-from torch import nn
 
 from semi_reward.base import IntrinsicReward
 from semi_reward.duplicates import StreamDigest
-from semi_reward.encoders import AudioEncoder, ConvEncoder, MultiModalEncoder
+from semi_reward.encoders import MultiModalEncoder, WhitenedEncoder
 from semi_reward.fusion import fuse, random_masks, subset_masks
+from semi_reward.incongruity import (
+    action_incongruity,
+    false_negative_mask,
+    pair_mask,
+    perceptual_losses,
+    perceptual_reward,
+    retrieval_accuracy,
+)
+from semi_reward.layers import mlp
+from semi_reward.running_stats import RunningScale
 from semi_reward.utils import batch_size_of, require_int, validate_observations
 
-__all__ = ["SEMI", "NEGATIVES", "perceptual_losses", "perceptual_reward", "action_incongruity", "false_negative_mask",
-           "retrieval_accuracy", "RunningScale", "RunningWhitening", "WhitenedEncoder"]
+__all__ = ["SEMI", "NEGATIVES"]
 
 PolicyFn = Callable[[dict, torch.Tensor], torch.Tensor]
 _WHITENED_KINDS = ("image", "depth", "audio")
@@ -181,250 +189,6 @@ _WHITENED_KINDS = ("image", "depth", "audio")
 DEFAULT_GRADIENT_STEPS = 4
 #: values of SEMI's ``negatives`` option
 NEGATIVES = ("distinct", "literal")
-
-
-class RunningWhitening(nn.Module):
-    """Element-wise ``clip((x - mean) / std, -clip, clip)`` with running statistics.
-
-    The statistics are merged from every batch seen in training mode (the first batch replaces
-    the prior mean 0, variance 1); evaluation mode only applies them.
-
-    Example:
-        >>> w = RunningWhitening((2,)).train()
-        >>> _ = w(torch.tensor([[0.0, 10.0], [2.0, 30.0]]))
-        >>> w.eval()(torch.tensor([[1.0, 20.0]])).tolist()
-        [[0.0, 0.0]]
-    """
-
-    def __init__(self, shape: tuple[int, ...], clip: float = 5.0, eps: float = 1e-8):
-        super().__init__()
-        self.clip, self.eps = float(clip), float(eps)
-        self.register_buffer("mean", torch.zeros(shape))
-        self.register_buffer("var", torch.ones(shape))
-        self.register_buffer("count", torch.zeros(()))
-
-    @torch.no_grad()
-    def _merge(self, x: torch.Tensor) -> None:
-        n = x.shape[0]
-        bm = x.mean(0)
-        bv = (x - bm).square().mean(0)
-        total = self.count + n
-        if self.count.item() == 0:
-            self.mean.copy_(bm)
-            self.var.copy_(bv)
-        else:
-            delta = bm - self.mean
-            self.mean.add_(delta * (n / total))
-            self.var.copy_((self.var * self.count + bv * n + delta.square() * self.count * n / total) / total)
-        self.count.copy_(total)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.training and x.shape[0] > 0:
-            self._merge(x.detach())
-        return ((x - self.mean) * torch.rsqrt(self.var + self.eps)).clamp(-self.clip, self.clip)
-
-
-class RunningScale(nn.Module):
-    """Exponential moving standard deviations of ``K`` reward terms (``scale``: ``(K,)``, 1 until fed).
-
-    ``update(values)`` takes a minibatch ``(B, K)``; each call moves the moving mean and variance
-    by ``1 - decay`` toward the minibatch's (the first call sets them), so the scale follows a
-    reward whose spread changes while its model trains.
-
-    Example:
-        >>> rs = RunningScale(2)
-        >>> rs.update(torch.tensor([[1.0, 0.0], [3.0, 0.02]]))
-        >>> [round(v, 4) for v in rs.scale.tolist()]
-        [1.0, 0.01]
-    """
-
-    def __init__(self, k: int, decay: float = 0.9, eps: float = 1e-8):
-        super().__init__()
-        self.decay, self.eps = float(decay), float(eps)
-        self.register_buffer("mean", torch.zeros(k))
-        self.register_buffer("var", torch.ones(k))
-        self.register_buffer("count", torch.zeros(()))
-
-    @torch.no_grad()
-    def update(self, values: torch.Tensor) -> None:
-        bm, bv = values.mean(0), values.var(0, unbiased=False)
-        if self.count.item() == 0:
-            self.mean.copy_(bm)
-            self.var.copy_(bv)
-        else:
-            w = 1.0 - self.decay
-            delta = bm - self.mean
-            self.mean.add_(w * delta)
-            self.var.copy_((1 - w) * (self.var + w * delta.square()) + w * bv)
-        self.count.add_(1)
-
-    @property
-    def scale(self) -> torch.Tensor:
-        return self.var.clamp_min(self.eps).sqrt()
-
-
-class WhitenedEncoder(nn.Module):
-    """A :class:`~semi_reward.encoders.ConvEncoder` or :class:`~semi_reward.encoders.AudioEncoder`
-    whose network sees its preprocessed input whitened by :class:`RunningWhitening`."""
-
-    def __init__(self, encoder: nn.Module, space: spaces.Box):
-        super().__init__()
-        if isinstance(encoder, ConvEncoder):
-            self._front = "preprocess"
-        elif isinstance(encoder, AudioEncoder):
-            self._front = "spectrogram"
-        else:
-            raise TypeError(f"cannot whiten the inputs of {type(encoder).__name__}")
-        self.encoder = encoder
-        with torch.no_grad():
-            probe = getattr(encoder, self._front)(torch.zeros((1, *space.shape), dtype=torch.from_numpy(
-                np.zeros(0, dtype=space.dtype)).dtype))
-        self.whiten = RunningWhitening(tuple(probe.shape[1:]))
-        self._channels_last = probe.dim() == 4
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = self.whiten(getattr(self.encoder, self._front)(x))
-        if self._channels_last:  # keep the fast conv layout of ConvEncoder
-            h = h.contiguous(memory_format=torch.channels_last)
-        enc = self.encoder
-        return enc.head(enc.pool(enc.convs(h)).flatten(1))
-
-
-_EYE_CACHE: dict[tuple[int, str], torch.Tensor] = {}
-
-
-def _eye(m: int, device) -> torch.Tensor:
-    """Cached boolean identity (scoring runs every env step: avoid rebuilding small constants)."""
-    key = (m, str(device))
-    eye = _EYE_CACHE.get(key)
-    if eye is None:
-        eye = _EYE_CACHE[key] = torch.eye(m, dtype=torch.bool, device=device)
-    return eye
-
-
-def _pair_mask(m: int, device) -> torch.Tensor:
-    return ~_eye(m, device)
-
-
-def false_negative_mask(digests: torch.Tensor, reference: torch.Tensor | None = None) -> torch.Tensor:
-    """Reference streams that are **not** negatives of an anchor: ``(B, M, N, M)`` bool.
-
-    Entry ``[k, i, n, m]`` is True when stream ``o^m_n`` must leave the denominator of Eq. 2 for
-    anchor ``o^i_k``: it is a duplicate of ``o^m_k`` (a copy of the positive, of the anchor, or of
-    the anchor's other streams), or observation ``n``'s anchor-modality stream ``o^i_n`` is a
-    duplicate of the anchor (then all of ``n``'s streams are as good positives as ``k``'s own).
-    Without a ``reference`` the N observations are the batch itself (``n = k`` is then masked
-    too: it is handled by the own-observation terms).
-
-    Args:
-        digests: ``(B, M)`` stream digests of the anchors' observations
-            (:class:`semi_reward.duplicates.StreamDigest`).
-        reference: ``(R, M)`` digests of the reference observations (``None``: in-batch).
-
-    Example:
-        >>> d = torch.tensor([[1, 7], [1, 8], [2, 7]])   # rows 0, 1 share audio; rows 0, 2 share images
-        >>> false_negative_mask(d)[0, 0].tolist()          # anchor: row 0's stream 0
-        [[True, True], [True, True], [False, True]]
-    """
-    ref = digests if reference is None else reference
-    same = digests[:, None, :] == ref[None, :, :]  # (B, N, M): o^m_n duplicates o^m_k
-    return same[:, None, :, :] | same.transpose(1, 2)[:, :, :, None]
-
-
-def perceptual_losses(
-    features: torch.Tensor,
-    temperature: float,
-    reference: torch.Tensor | None = None,
-    include_self: bool = False,
-    normalized: bool = False,
-    exclude: torch.Tensor | None = None,
-) -> torch.Tensor:
-    """Eq. 2 for every ordered modality pair: ``L[k, i, j] = L(o^i_k, o^j_k)``, shape ``(B, M, M)``.
-
-    Args:
-        features: ``(B, M, F)`` features of the observations to score (any norm; cosine is used).
-        temperature: tau.
-        reference: ``None``: in-batch (the B observations are the N of Eq. 2, as in training).
-            ``(R, M, F)``: each observation ``k`` is scored on its own against the reference set,
-            i.e. its N = R + 1 observations are itself and the R reference observations.
-        include_self: keep the anchor-with-itself term ``exp(1/tau)`` in the denominator.
-        normalized: ``features`` and ``reference`` are already L2-normalised (skips that step).
-        exclude: optional ``(B, M, N, M)`` bool, True for the streams of the other observations
-            that leave the denominator (:func:`false_negative_mask`); N = B in-batch, else R.
-
-    The diagonal ``L[k, i, i]`` is 0 (not a pair).
-
-    Example:
-        >>> f = torch.tensor([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 1.0], [0.0, 1.0]]])
-        >>> round(perceptual_losses(f, 1.0)[0, 0, 1].item(), 4)  # log(1 + 2/e)
-        0.5514
-    """
-    u = features if normalized else F.normalize(features, dim=-1)
-    b, m, f = u.shape
-    own = torch.bmm(u, u.transpose(1, 2)) / temperature  # (B, M, M): sim(o^i_k, o^m_k)
-    if not include_self:
-        own_den = own.masked_fill(_eye(m, u.device), float("-inf"))
-    else:
-        own_den = own
-    if reference is None:
-        s = torch.einsum("kif,nmf->kinm", u, u) / temperature  # (B, M, B, M)
-        s = s.masked_fill(_eye(b, u.device)[:, None, :, None], float("-inf"))  # keep n != k only
-    else:
-        r = reference if normalized else F.normalize(reference, dim=-1)
-        s = (u.reshape(b * m, f) @ r.reshape(-1, f).T).reshape(b, m, -1, m) / temperature  # (B, M, R, M)
-    if exclude is not None:
-        s = s.masked_fill(exclude, float("-inf"))
-    cands = torch.cat([own_den, s.reshape(b, m, -1)], dim=-1)
-    lse = torch.logsumexp(cands, dim=-1)  # (B, M)
-    losses = lse[:, :, None] - own
-    return losses.masked_fill(_eye(m, u.device), 0.0)
-
-
-def perceptual_reward(losses: torch.Tensor) -> torch.Tensor:
-    """``r^p = sum_{i<j} L(o^i, o^j)`` from :func:`perceptual_losses` output ``(B, M, M)`` -> ``(B,)``."""
-    return torch.triu(losses, diagonal=1).sum(dim=(-2, -1))
-
-
-def action_incongruity(actions: torch.Tensor) -> torch.Tensor:
-    """Eq. 4: ``actions`` ``(S, B, A)`` of ``pi_r`` on the S = 2^M - 1 subsets -> ``(B,)``."""
-    mean = actions.mean(dim=0, keepdim=True)
-    return (actions - mean).pow(2).sum(-1).mean(0)
-
-
-def retrieval_accuracy(u: torch.Tensor, digests: torch.Tensor | None = None) -> tuple[float, float]:
-    """Cross-modal retrieval in a batch, and its chance level: ``(accuracy, chance)``.
-
-    For every anchor ``o^i_k`` and other modality ``j``, a hit is ``o^j_k`` being more similar to
-    the anchor than every **true negative** ``o^j_n`` (the streams :func:`false_negative_mask`
-    keeps; all ``n != k`` without ``digests``). Chance is the mean of ``1 / (1 + negatives)``
-    over the anchors: ``1/N`` when no stream has a duplicate.
-
-    Args:
-        u: ``(N, M, F)`` L2-normalised features.
-        digests: optional ``(N, M)`` stream digests.
-    """
-    n, m, _ = u.shape
-    sim = torch.einsum("kif,njf->kijn", u, u)  # anchor (k,i) vs modality j of every n
-    own = torch.diagonal(sim, dim1=0, dim2=3).permute(2, 0, 1)  # (N, M, M): sim(o^i_k, o^j_k)
-    if digests is None:
-        negative = ~_eye(n, u.device)[:, None, None, :].expand(n, m, m, n)
-    else:
-        negative = ~false_negative_mask(digests).permute(0, 1, 3, 2)  # (k, i, j, n)
-    best = sim.masked_fill(~negative, float("-inf")).amax(-1)
-    pairs = _pair_mask(m, u.device)
-    hit = (own > best)[:, pairs]
-    chance = 1.0 / (1.0 + negative.sum(-1)[:, pairs].float())
-    return hit.float().mean().item(), chance.mean().item()
-
-
-def _mlp(inp: int, out: int, hidden: int, layers: int = 4) -> nn.Sequential:
-    mods: list[nn.Module] = []
-    prev = inp
-    for _ in range(layers - 1):
-        mods += [nn.Linear(prev, hidden), nn.ReLU()]
-        prev = hidden
-    mods.append(nn.Linear(prev, out))
-    return nn.Sequential(*mods)
 
 
 class SEMI(IntrinsicReward):
@@ -516,7 +280,7 @@ class SEMI(IntrinsicReward):
                 encoders = self.nets["encoder"].encoders
                 encoders[k] = WhitenedEncoder(encoders[k], observation_space.spaces[k])
             if self.use_action:
-                self.nets["policy"] = _mlp(self.feature_dim, self.action_codec.dim, policy_hidden)
+                self.nets["policy"] = mlp([self.feature_dim, policy_hidden, policy_hidden, policy_hidden, self.action_codec.dim])
                 if self.lag_encoder:
                     self.nets["lagged_encoder"] = copy.deepcopy(self.nets["encoder"]).requires_grad_(False)
                 self.nets["lagged_policy"] = copy.deepcopy(self.nets["policy"]).requires_grad_(False)
@@ -662,7 +426,7 @@ class SEMI(IntrinsicReward):
         feats = self._features(obs)  # (N, M, F)
         losses = perceptual_losses(feats, self.temperature, None, self.include_self, exclude=exclude)
         n, m, _ = feats.shape
-        pairs = _pair_mask(m, feats.device)
+        pairs = pair_mask(m, feats.device)
         perceptual = losses[:, pairs].mean()
         with torch.no_grad():
             u = F.normalize(feats.detach(), dim=-1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from _arcade_games_helpers import single_and_batched, step_pair
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -122,20 +123,16 @@ def test_bad_bombs_option():
         gym.make(ENV_ID, bombs="no")
 
 
-# ---------------------------------------------------------------- scalar twins on the rare branches
-# tests/test_arcade_twins.py checks update_one/draw_one against update/draw over random play with the
-# default options; these tests drive the branches random play seldom reaches (no bombs, a cleared
-# wave, an invasion) and compare the two paths after every step.
+# ---------------------------------------------------------------- single and batched games alike
+# tests/test_arcade_single_vs_batched.py checks random play with the default options; these tests
+# drive the branches random play seldom reaches (no bombs, a cleared wave, an invasion) and compare
+# the single game with env 0 of a two-env batched game after every step.
 
 
 def _twin_pair(seed, **kwargs):
-    """Two games reset alike: the first steps through the twins, the second through update/draw."""
-    games = []
-    for _ in range(2):
-        env = gym.make(ENV_ID, **kwargs).unwrapped
-        env.reset(seed=seed)
-        games.append(env.game)
-    return games
+    """A single game and a two-env batched game whose env 0 was reset like it (see the helpers)."""
+    single, vec = single_and_batched(ENV_ID, seed, **kwargs)
+    return single.game, vec.game
 
 
 def _thin(game, keep):
@@ -148,24 +145,13 @@ def _thin(game, keep):
 
 
 def _step_both(twin, ref, action, where):
-    out_twin = twin.step_one(action)
-    reward, term, trunc = ref.step(np.array([action]))
-    assert out_twin == (float(reward[0]), bool(term[0]), bool(trunc[0])), where
-    canvas = np.empty((1, *ref.canvas_shape, 3), np.uint8)
-    ref.draw(canvas)
-    assert np.array_equal(twin.frame(), canvas), f"{where}: frame"
-    assert np.array_equal(twin.audio, ref.audio), f"{where}: audio"
-    for key, value in vars(ref).items():
-        if isinstance(value, np.ndarray):
-            mine = getattr(twin, key)
-            assert mine.dtype == value.dtype and np.array_equal(mine, value), f"{where}: {key}"
-    assert twin.rngs[0].bit_generator.state == ref.rngs[0].bit_generator.state, where
-    return twin.event_names(0), out_twin[1]
+    out = step_pair(twin, ref, action, where)
+    return twin.event_names(0), out[1]
 
 
 @settings(max_examples=4, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), bombs=st.booleans(), data=st.data())
-def test_twins_match_batched_hooks_with_and_without_bombs(seed, bombs, data):
+@given(seed=st.integers(0, 2**31 - 2), bombs=st.booleans(), data=st.data())
+def test_single_matches_batched_with_and_without_bombs(seed, bombs, data):
     twin, ref = _twin_pair(seed, bombs=bombs)
     actions = data.draw(st.lists(st.sampled_from([0, 1, 2, 3, 4, 4, 5, 5]), min_size=300, max_size=300))
     seen, dropped = set(), False
@@ -179,7 +165,7 @@ def test_twins_match_batched_hooks_with_and_without_bombs(seed, bombs, data):
     assert bombs or not dropped  # bombs=False: the invaders never shoot back
 
 
-def test_twins_match_batched_hooks_through_a_cleared_wave():
+def test_single_matches_batched_through_a_cleared_wave():
     twin, ref = _twin_pair(5, bombs=False)
     for game in (twin, ref):
         _thin(game, [0, -1])  # two invaders, the corners of the formation
@@ -198,7 +184,7 @@ def test_twins_match_batched_hooks_through_a_cleared_wave():
         _step_both(twin, ref, [0, 1, 2, 3, 4, 5][t % 6], f"after the wave, step {t}")
 
 
-def test_twins_match_batched_hooks_through_an_invasion():
+def test_single_matches_batched_through_an_invasion():
     twin, ref = _twin_pair(3, bombs=False)
     for game in (twin, ref):
         _thin(game, [-1])  # one invader left: the formation marches at full speed

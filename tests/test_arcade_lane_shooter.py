@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from _arcade_games_helpers import assert_vector_matches_singles, sounding
+from _arcade_games_helpers import assert_vector_matches_singles, single_and_batched, sounding, step_pair
 
 import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.arcade.games.lane_shooter import BOTTOM_Y
@@ -107,28 +107,18 @@ def test_vector_env_matches_single_envs_through_autoresets():
 
 
 def _twin_pair(seed: int, **options):
-    """Two games reset alike: ``tw`` steps through the scalar twins, ``ref`` the batched hooks."""
-    envs = [gym.make(ENV_ID, **options).unwrapped for _ in range(2)]
-    for e in envs:
-        e.reset(seed=seed)
-    return envs, envs[0].game, envs[1].game
+    """A single game and a two-env batched game whose env 0 was reset like it (see the helpers)."""
+    single, vec = single_and_batched(ENV_ID, seed, **options)
+    return (single, vec), single.game, vec.game
 
 
 def _step_both_and_compare(tw, ref, action: int, seen: set[str], where: str) -> None:
-    """One step of both games; then rewards, frames, audio and every state array must be equal."""
-    r1 = tw.step_one(action)
-    r2 = ref.step(np.array([action]))
-    assert r1 == (float(r2[0][0]), bool(r2[1][0]), bool(r2[2][0])), where
-    canvas = np.empty((1, 64, 64, 3), np.uint8)
-    ref.draw(canvas)
-    pairs = [("frame", tw.frame(), canvas), ("audio", tw.audio, ref.audio)]
-    pairs += [(k, x, getattr(ref, k)) for k, x in vars(tw).items() if isinstance(x, np.ndarray)]
-    for key, x, y in pairs:
-        assert x.dtype == y.dtype and np.array_equal(x, y), f"{where}: {key} {x} != {y}"
+    """One step of both games; then env 0's rewards, frames, audio and state arrays must be equal."""
+    step_pair(tw, ref, action, where)
     seen.update(tw.event_names(0))
 
 
-def test_scalar_twins_match_batched_through_every_event_and_sector_ends():
+def test_single_matches_batched_through_every_event_and_sector_ends():
     # Fire-heavy play with small sector quotas reaches every event, sector ends and speed-ups.
     envs, tw, ref = _twin_pair(3, max_quota=8)
     rng = np.random.default_rng(3)
@@ -142,7 +132,7 @@ def test_scalar_twins_match_batched_through_every_event_and_sector_ends():
     assert seen == set(tw.events) and tw.sector[0] >= 2 and tw.speed[0] > 0.35 * 1.1**2
 
 
-def test_scalar_twins_match_batched_in_crowded_skies():
+def test_single_matches_batched_in_crowded_skies():
     # Rare states set up by hand: every slot taken when the spawn clock is due (no draw, the clock
     # stays due), two enemies in the shot's beam (the lower one is hit), rocks drawn over saucers.
     envs, tw, ref = _twin_pair(11)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from _arcade_games_helpers import single_and_batched, step_pair
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -175,13 +176,6 @@ def _assert_vector_matches_singles(env_id: str, n: int = 3, steps: int = 200, se
     assert ends >= 1, "the comparison should cross at least one autoreset"
 
 
-def _assert_same_arrays(a, b, where: str) -> None:
-    for key, x in vars(a).items():
-        if isinstance(x, np.ndarray):
-            y = getattr(b, key)
-            assert x.dtype == y.dtype and np.array_equal(x, y), f"{where}: {key} {x} vs {y}"
-
-
 def _few_pellets_left(game) -> None:
     """Keep only the 3 pellets nearest the player (a power pellet among them): clears come quickly."""
     pellets = game.pellets[0]
@@ -207,36 +201,25 @@ def _towards_pellets(game, rng: np.random.Generator) -> int:
 
 
 @pytest.mark.parametrize("n_chasers", [1, 4])
-def test_single_env_scalar_twin_matches_the_batched_update_through_clears_fruit_and_deaths(n_chasers):
-    """The single env's update_one/draw_one change every state array as update/draw do.
+def test_single_game_matches_a_batched_game_through_clears_fruit_and_deaths(n_chasers):
+    """The single game and env 0 of a batched game change every state array alike.
 
-    tests/test_arcade_twins.py checks random play; this drives both forms through the rare branches
-    (maze cleared and regenerated, fruit spawned and eaten, chasers eaten, deaths) on purpose.
+    tests/test_arcade_single_vs_batched.py checks random play; this drives both through the rare
+    branches (maze cleared and regenerated, fruit spawned and eaten, chasers eaten, deaths) on purpose.
     """
     seen: set[str] = set()
     for seed in range(3):
-        twin_env, ref_env = (gym.make(ENV_ID, n_chasers=n_chasers).unwrapped for _ in range(2))
-        twin_env.reset(seed=seed)
-        ref_env.reset(seed=seed)
-        twin, ref = twin_env.game, ref_env.game
+        single_env, vec = single_and_batched(ENV_ID, seed, n_chasers=n_chasers)
+        twin, ref = single_env.game, vec.game
         _few_pellets_left(twin)
         _few_pellets_left(ref)
         rng = np.random.default_rng(seed)
         for t in range(300):
             a = _towards_pellets(twin, rng)
-            r1 = twin.step_one(a)
-            r2 = ref.step(np.array([a]))
-            where = f"seed {seed} step {t} action {a}"
-            assert r1 == (float(r2[0][0]), bool(r2[1][0]), bool(r2[2][0])), where
-            assert np.array_equal(twin.audio, ref.audio), where
-            canvas = np.empty_like(twin.frame())
-            ref.draw(canvas)
-            assert np.array_equal(twin.frame(), canvas), where
-            _assert_same_arrays(twin, ref, where)
-            assert twin.rngs[0].bit_generator.state == ref.rngs[0].bit_generator.state, where
+            r1 = step_pair(twin, ref, a, f"seed {seed} step {t} action {a}")
             seen.update(twin.event_names(0))
             if r1[1] or r1[2]:
-                twin_env.reset()
-                ref_env.reset()
+                single_env.reset()
+                vec.reset()
     rare = {"pellet", "power", "clear", "fruit_spawn", "death"} | ({"eat_chaser", "fruit"} if n_chasers == 4 else set())
     assert rare <= seen, f"the drive should reach every branch: {sorted(rare - seen)} missing"

@@ -7,7 +7,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 import pytest
-from _arcade_games_helpers import assert_vector_matches_singles, sounding
+from _arcade_games_helpers import assert_vector_matches_singles, single_and_batched, sounding, step_pair
 
 import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.arcade.games import rooms as R
@@ -158,32 +158,18 @@ def test_options_errors_and_vector_equivalence():
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_scalar_twin_matches_the_batched_update_through_keys_doors_and_treasure(seed):
-    """The single env's scalar twins change everything as the batched hooks do, along a solving walk.
+def test_single_game_matches_a_batched_game_through_keys_doors_and_treasure(seed):
+    """The single game and env 0 of a batched game change everything alike along a solving walk.
 
-    Random play seldom reaches a key, a door or the treasure (``tests/test_arcade_twins.py`` plays at
-    random), so this walks the planner's route while a batched B = 1 game takes the same actions.
+    Random play seldom reaches a key, a door or the treasure (``tests/test_arcade_single_vs_batched.py``
+    plays at random), so this walks the planner's route while a two-env batch takes the same actions.
     """
-    env = gym.make(ENV_ID, max_keys=3)
-    env.reset(seed=seed)
-    ref_env = gym.make(ENV_ID, max_keys=3).unwrapped
-    ref_env.reset(seed=seed)
-    twin, ref = env.unwrapped.game, ref_env.game
+    env, vec = single_and_batched(ENV_ID, seed, max_keys=3)
+    twin, ref = env.game, vec.game
     seen: set[str] = set()
 
     def check_step(a: int) -> bool:
-        r1, term, trunc = twin.step_one(a)
-        r2, term2, trunc2 = ref.step(np.array([a]))
-        assert (r1, term, trunc) == (float(r2[0]), bool(term2[0]), bool(trunc2[0]))
-        np.testing.assert_array_equal(twin.audio, ref.audio)
-        canvas = np.empty_like(twin.frame())
-        ref.draw(canvas)
-        np.testing.assert_array_equal(twin.frame(), canvas)
-        for key, value in vars(twin).items():
-            if isinstance(value, np.ndarray):
-                other = getattr(ref, key)
-                assert value.dtype == other.dtype, key
-                np.testing.assert_array_equal(value, other, err_msg=key)
+        _, term, _ = step_pair(twin, ref, a, f"seed {seed}")
         seen.update(twin.event_names(0))
         return term
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from _arcade_games_helpers import assert_vector_matches_singles, sounding
+from _arcade_games_helpers import assert_vector_matches_singles, single_and_batched, sounding, step_pair
 
 import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.arcade.games import wave_shooter as ws
@@ -103,32 +103,19 @@ def test_bad_options_raise():
         gym.make(ENV_ID, n_raiders=3)
 
 
-# ---------------------------------------------------------------- scalar twins (single env)
-# tests/test_arcade_twins.py checks the twins over random play; these set up the rare branches
-# (wave cleared, last building down, cannon hit, bounce, due clock with nobody to drop) on purpose.
+# ---------------------------------------------------------------- single and batched games alike
+# tests/test_arcade_single_vs_batched.py checks random play; these set up the rare branches (wave
+# cleared, last building down, cannon hit, bounce, due clock with nobody to drop) on purpose.
 
 
 def _twin_pair(seed: int = 5):
-    """Two single games reset alike: the first steps through the twins, the second through ``update``."""
-    envs = [gym.make(ENV_ID).unwrapped for _ in range(2)]
-    for env in envs:
-        env.reset(seed=seed)
-    return envs[0].game, envs[1].game
+    """A single game and a two-env batched game whose env 0 was reset like it (see the helpers)."""
+    single, vec = single_and_batched(ENV_ID, seed)
+    return single.game, vec.game
 
 
 def _assert_twin_step(tw, ref, action: int, where: str) -> list[str]:
-    r1 = tw.step_one(action)
-    r2 = ref.step(np.array([action]))
-    assert r1 == (float(r2[0][0]), bool(r2[1][0]), bool(r2[2][0])), where
-    for key, x in vars(tw).items():
-        if isinstance(x, np.ndarray):
-            y = getattr(ref, key)
-            assert x.dtype == y.dtype, f"{where}: {key} dtype"
-            np.testing.assert_array_equal(x, y, err_msg=f"{where}: {key}")
-    assert tw._bptr == ref._bptr, f"{where}: random draws"
-    canvas = np.empty((1, *ref.canvas_shape, 3), np.uint8)
-    ref.draw(canvas)
-    np.testing.assert_array_equal(tw.frame(), canvas, err_msg=f"{where}: frame")
+    step_pair(tw, ref, action, where)
     return tw.event_names(0)
 
 
@@ -206,12 +193,12 @@ SCENARIOS = {
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
-def test_scalar_twin_matches_update_in_rare_branches(name):
+def test_single_matches_batched_in_rare_branches(name):
     setup, must, must_not = SCENARIOS[name]
     tw, ref = _twin_pair()
     setup(tw)
     setup(ref)
-    before = {"lives": int(tw.lives[0]), "hp": tw.hp[0].copy(), "ey": tw.ey[0].copy(), "bptr": tw._bptr,
+    before = {"lives": int(tw.lives[0]), "hp": tw.hp[0].copy(), "ey": tw.ey[0].copy(), "stream": tw._rstate[0],
               "kind": int(tw.kind[0])}  # fmt: skip
     events = set(_assert_twin_step(tw, ref, ws.NOOP, f"{name}, step 0"))
     assert must <= events and not must_not & events, (name, events)
@@ -232,15 +219,15 @@ def test_scalar_twin_matches_update_in_rare_branches(name):
         assert tw.vx[0] == -0.5
         assert tw.ey[0, 0] == min(before["ey"][0] + tw.drop[0], ws.BAND_BOTTOM) and tw.ey[0, 1] == 3.5
     else:
-        assert tw.bomb_clock[0] == -0.5 and tw._bptr == before["bptr"]  # no number drawn
+        assert tw.bomb_clock[0] == -0.5 and tw._rstate[0] == before["stream"]  # no number drawn
     for t in range(1, 40):  # ... and they stay in step afterwards
         _assert_twin_step(tw, ref, (ws.FIRE, ws.RIGHT, ws.LEFTFIRE, ws.NOOP)[t % 4], f"{name}, step {t}")
         if tw.terminated[0] or tw.lives[0] <= 0:
             break
 
 
-def test_scalar_twin_matches_update_over_long_fire_heavy_play():
-    """Fire-heavy play clears waves and loses lives: twin and batched update agree all the way."""
+def test_single_matches_batched_over_long_fire_heavy_play():
+    """Fire-heavy play clears waves and loses lives: the single and the batched game agree all the way."""
     tw, ref = _twin_pair(seed=1)
     rng = np.random.default_rng(1)
     seen: set[str] = set()

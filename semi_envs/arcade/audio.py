@@ -4,9 +4,9 @@ A game names its sounds and gives, for each, a :class:`SoundRange`: the *ranges*
 is drawn from (kind, pitch, sweep, duration, attack, gain, partials). The engine draws one concrete
 waveform per sound and environment (:func:`synthesize`; once for the game, per seed, or at every reset with
 ``sound_design="per_level"``, see :mod:`semi_envs.arcade.engine`) and stores them in a bank of
-shape ``(num_envs, n_events, window)``; a step's audio is then a single batched matrix product of the
-step's event counts with that bank (:func:`mix`), clipped to ``[-1, 1]``. No synthesis happens while
-stepping, so audio costs a few microseconds a step.
+shape ``(num_envs, n_events, window)``; a step's audio is then the sum of the step's events' sounds
+(:func:`mix`; the engine calls its compiled form :func:`mix_step`), clipped to ``[-1, 1]``. No
+synthesis happens while stepping, so audio costs a few microseconds a step.
 
 Every sound fits inside one step window (durations are clipped to it), so a sound is heard in the
 very step of its event and in no other: a step with no event is exact silence (zeros), except for
@@ -33,8 +33,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-__all__ = ["SOUND_KINDS", "SoundRange", "mix", "mix_event_major", "mix_one", "skip_sound", "synthesize"]
+from semi_envs.arcade.streams import unit
+
+__all__ = ["SOUND_KINDS", "SoundRange", "mix", "mix_step", "skip_sound", "synthesize"]
 
 SOUND_KINDS = ("tone", "square", "chirp", "noise", "click")
 
@@ -78,7 +81,6 @@ class SoundRange:
 
 
 _RAMPS: dict[int, np.ndarray] = {}
-_ONE, _MINUS_ONE = np.float32(1.0), np.float32(-1.0)
 
 
 def _ramp(n: int) -> np.ndarray:
@@ -202,69 +204,86 @@ def mix(counts: np.ndarray, bank: np.ndarray, cap: int = 3, out: np.ndarray | No
         >>> mix(np.array([[1, 3]]), bank, cap=2).tolist()
         [[1.0, 1.0, 1.0, 1.0]]
     """
-    return mix_event_major(counts, bank.transpose(1, 0, 2), cap, out)
+    counts = np.ascontiguousarray(counts, np.int64)
+    b, e = counts.shape
+    audio = np.empty((b, bank.shape[2]), np.float32) if out is None else out
+    rows = np.arange(e, dtype=np.int64)  # every event its own sound row
+    mix_step(counts, rows, np.zeros((e, 1), np.int64), np.ascontiguousarray(bank.transpose(1, 0, 2), np.float32),
+             cap, 0.0, 0.0, np.zeros(b, np.uint64), np.zeros(b, np.int64), audio, np.zeros(b, np.bool_))
+    return audio
 
 
-def mix_event_major(counts: np.ndarray, bank: np.ndarray, cap: int = 3, out: np.ndarray | None = None) -> np.ndarray:
-    """:func:`mix` with the bank stored event-major, ``(E, B, L)``: each event's rows contiguous.
+@njit(cache=True)
+def mix_step(counts, rep, others, bank, cap, q, pq, ikey, steps, out, incongruent):  # noqa: ANN001, ANN201
+    """One step's audio of every env (compiled): what the engine calls after the game's update.
 
-    The engine keeps its bank this way: a step's few event types are then added as a few dense
-    ``(B, L)`` multiply-adds.
+    Event ``k``'s count goes to sound row ``rep[k]`` (``-1``: silent; events sharing a sound share
+    a row, so they share its cap). With ``pq = incongruity + sound_dropout > 0`` every occurrence
+    draws ``u`` at counter (step, event, occurrence, 0) of env ``i``'s key ``ikey[i]``: ``u < q``
+    drops it, ``q <= u < pq`` moves it to another sound row, ``others[k, pick]`` (a second draw
+    picks), and ``incongruent[i]`` says whether the capped counts per row changed. Then ``out[i] =
+    clip(sum_r min(pooled_r, cap) * bank[r, i], -1, 1)`` over the rows in order (``bank`` is
+    event-major, ``(E, B, L)``), zeros where nothing sounds. Returns whether any event happened.
     """
-    b = counts.shape[0]
-    if b == 1 and out is None:
-        return mix_one(counts[0].tolist(), bank, cap)
-    audio = np.zeros((b, bank.shape[2]), np.float32) if out is None else out
-    if out is not None:
-        audio.fill(0.0)
-    present = np.flatnonzero(counts[0] if b == 1 else counts.max(0)).tolist()
-    if not present:
-        return audio
-    heavy = len(present) > 1
-    for e in present:
-        c = counts[:, e]
-        if b == 1:
-            w = min(int(c[0]), cap)
-            if w == 1 and not heavy and out is None:
-                return bank[e].copy()  # one sound of peak <= 1: nothing to add or clip
-            audio += np.float32(w) * bank[e]
-            heavy = heavy or w > 1
-        else:
-            envs = np.flatnonzero(c)
-            weights = np.minimum(c[envs], cap).astype(np.float32)
-            if 8 * len(envs) < b:  # few envs: add their rows only
-                audio[envs] += weights[:, None] * bank[e, envs]
+    n_envs, n_events = counts.shape
+    pooled = np.zeros(n_events, np.int64)
+    congruent = np.zeros(n_events, np.int64)
+    n_others = others.shape[1]
+    any_event = False
+    for i in range(n_envs):
+        pooled[:] = 0
+        congruent[:] = 0
+        odd = False
+        for k in range(n_events):
+            c = counts[i, k]
+            if c == 0:
+                continue
+            any_event = True
+            r = rep[k]
+            if r < 0:
+                continue
+            if pq <= 0.0:
+                pooled[r] += c
+                continue
+            congruent[r] += c
+            base = (np.uint64(steps[i]) * _E_SLOTS + np.uint64(k)) * _J_SLOTS
+            for j in range(c):
+                ctr = (base + np.uint64(j)) * np.uint64(2)
+                u = unit(ikey[i], ctr)
+                if u < pq:
+                    odd = True
+                    if u >= q:  # swapped: another sound of the game, uniformly
+                        pick = min(int(unit(ikey[i], ctr + np.uint64(1)) * n_others), n_others - 1)
+                        pooled[others[k, pick]] += 1
+                else:
+                    pooled[r] += 1
+        heard = False  # heard differently? (a copy dropped under the cap, or a trade of sounds, is not)
+        if odd:
+            for r in range(n_events):
+                heard = heard or min(pooled[r], cap) != min(congruent[r], cap)
+        incongruent[i] = heard
+        first, heavy = True, False
+        row = out[i]
+        for r in range(n_events):
+            w = min(pooled[r], cap)
+            if w == 0:
+                continue
+            wave, gain = bank[r, i], np.float32(w)
+            if first:
+                for t in range(row.size):
+                    row[t] = gain * wave[t]
+                first = False
             else:
-                audio += np.minimum(c, cap).astype(np.float32)[:, None] * bank[e]
-            heavy = heavy or bool(weights.max() > 1)
-    if heavy:  # several sounds, or repeats of one, may exceed the range
-        np.clip(audio, _MINUS_ONE, _ONE, out=audio)  # float32 bounds: no casting (faster)
-    return audio
+                for t in range(row.size):
+                    row[t] += gain * wave[t]
+                heavy = True
+            heavy = heavy or w > 1
+        if first:
+            row[:] = 0.0
+        elif heavy:  # several sounds, or repeats of one, may exceed the range
+            for t in range(row.size):
+                row[t] = min(max(row[t], np.float32(-1.0)), np.float32(1.0))
+    return any_event
 
 
-def mix_one(row: list[int], bank: np.ndarray, cap: int = 3) -> np.ndarray:
-    """:func:`mix_event_major` for one env (``B = 1``): ``row`` is its event counts as Python ints.
-
-    The same float32 operations in the same order as the batched path (``0 + w * sound``, then
-    ``+=`` each further event's ``w * sound``, then clipping), so the results are bit-identical.
-    Returns ``(1, L)`` float32.
-    """
-    present = [e for e, c in enumerate(row) if c]
-    if not present:
-        return np.zeros((1, bank.shape[2]), np.float32)
-    e = present[0]
-    w = min(row[e], cap)
-    if len(present) == 1 and w == 1:
-        return bank[e].copy()  # one sound of peak <= 1: nothing to add or clip
-    audio = bank[e] * np.float32(w)
-    for e in present[1:]:
-        w = min(row[e], cap)
-        if w == 1:
-            audio += bank[e]
-        else:
-            audio += np.float32(w) * bank[e]
-    _clip(audio, _MINUS_ONE, _ONE, out=audio)
-    return audio
-
-
-_clip = getattr(np, "_core", np.core).umath.clip  # the ufunc behind np.clip, without its Python wrapper
+_E_SLOTS, _J_SLOTS = np.uint64(4096), np.uint64(65536)  # counter layout: (step, event, occurrence, draw)

@@ -34,7 +34,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from semi_envs.arcade.streams import GAMMA, MIX1, MIX2, S11, S27, S30, S31, TO_UNIT
+from semi_envs.arcade.streams import GAMMA, S11, TO_UNIT, mix64
 
 __all__ = ["Engine", "blit", "copy", "emit", "fill", "rand", "sprite_offsets"]
 
@@ -46,10 +46,7 @@ def rand(e, i):  # noqa: ANN001, ANN201  (numba-typed)
     """The next uniform in [0, 1) of env ``i``'s stream (SplitMix64; the same numbers as ``ArcadeGame.rand``)."""
     z = e.rstate[i] + GAMMA
     e.rstate[i] = z
-    z = (z ^ (z >> S30)) * MIX1
-    z = (z ^ (z >> S27)) * MIX2
-    z = z ^ (z >> S31)
-    return (z >> S11) * TO_UNIT
+    return (mix64(z) >> S11) * TO_UNIT
 
 
 @njit(cache=True)

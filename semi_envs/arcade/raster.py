@@ -1,7 +1,8 @@
-"""Batched raster drawing for the arcade engine: RGB canvases, sprites, spans, palettes.
+"""Numpy raster helpers of the arcade engine: palettes, resizing, and batched drawing of sprites and spans.
 
-Games draw straight into a ``(B, h, w, 3)`` uint8 RGB *canvas* (the engine resizes it to the
-requested image size with a precomputed nearest-neighbour map). Colours are looked up in each env's
+The games draw in compiled code (:mod:`semi_envs.arcade.kernels`); these numpy helpers draw into a
+``(B, h, w, 3)`` uint8 RGB *canvas* from Python (the engine resizes the canvas to the requested
+image size with :func:`nearest_index`, and draws palettes with :func:`random_palette`). Colours are looked up in each env's
 palette: ``game.rgb(role)`` is the ``(B, 3)`` colour of a palette role in every env. The cheap way
 to draw is to keep a static background canvas per env (walls, bricks, pellets), change it only
 where the level changes, copy it each step and put the moving sprites on top. Every helper works
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Sprite", "blit", "blit_at", "blit_one", "pack_rgb", "put_pixels", "sprite_pixels", "fill_rect", "hspan", "nearest_index", "plot", "random_palette", "sprite"]
+__all__ = ["Sprite", "blit", "blit_at", "pack_rgb", "put_pixels", "sprite_pixels", "fill_rect", "hspan", "nearest_index", "plot", "random_palette", "sprite"]
 
 
 class Sprite:
@@ -111,22 +112,6 @@ def blit_at(
         _pixels(canvas).put(spr.offsets(canvas.shape[2])[:, None] + pix.reshape(1, -1), rgb)
         return
     put_pixels(canvas, *sprite_pixels(canvas.shape, spr, pix, rgb, alive))
-
-
-def blit_one(canvas: np.ndarray, spr: Sprite, pix: int, color: np.ndarray) -> None:
-    """Draw ``spr`` at flat pixel position ``pix = y * w + x`` (a Python int) of a 1-env canvas.
-
-    The scalar-twin form of :func:`blit_at` (one numpy add and one ``put``). ``color`` is packed:
-    an element of :func:`pack_rgb`'s output, e.g. ``game.packed[0, role]``. Unchecked: the sprite
-    must lie inside the canvas.
-
-    Example:
-        >>> canvas = np.zeros((1, 4, 4, 3), np.uint8)
-        >>> blit_one(canvas, sprite("##"), 1 * 4 + 2, pack_rgb(np.array([9, 8, 7], np.uint8))[()])
-        >>> canvas[0, 1].tolist()
-        [[0, 0, 0], [0, 0, 0], [9, 8, 7], [9, 8, 7]]
-    """
-    _pixels(canvas).put(spr.offsets(canvas.shape[2]) + pix, color)
 
 
 def sprite_pixels(

@@ -11,8 +11,9 @@ stream depends on the others. The incongruity knob reads numbers at fixed counte
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-__all__ = ["GAMMA", "MIX1", "MIX2", "TO_UNIT", "mix64_int", "unit_int", "units"]
+__all__ = ["GAMMA", "MIX1", "MIX2", "TO_UNIT", "mix64", "mix64_int", "unit", "unit_int", "units"]
 
 GAMMA = np.uint64(0x9E3779B97F4A7C15)
 MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -43,3 +44,17 @@ def units(key: np.ndarray, ctr: np.ndarray) -> np.ndarray:
     z *= MIX2
     z ^= z >> S31
     return (z >> S11) * TO_UNIT
+
+
+@njit(cache=True)
+def mix64(z):  # noqa: ANN001, ANN201  (compiled: z is a uint64)
+    """The SplitMix64 finalizer on a uint64 (compiled; :func:`mix64_int`'s numbers)."""
+    z = (z ^ (z >> S30)) * MIX1
+    z = (z ^ (z >> S27)) * MIX2
+    return z ^ (z >> S31)
+
+
+@njit(cache=True)
+def unit(key, ctr):  # noqa: ANN001, ANN201
+    """:func:`unit_int` on uint64s (compiled, bit-identical)."""
+    return (mix64(key + ctr * GAMMA) >> S11) * TO_UNIT

@@ -36,22 +36,14 @@ from semi_reward.base import IntrinsicReward
 from semi_reward.wrappers.common import (
     MixerAPI,
     RewardMixer,
-    build_reward,
+    as_reward,
     check_mixing,
     check_observation_space,
+    copy_obs,
     with_rows_replaced,
 )
 
 __all__ = ["VecIntrinsicReward"]
-
-
-def _copy_obs(obs) -> dict[str, np.ndarray]:
-    if not isinstance(obs, dict):
-        raise TypeError(
-            f"VecIntrinsicReward needs Dict observations, the VecEnv returned {type(obs).__name__}. "
-            "Fix: use an env with a Dict observation space (e.g. AddRenderObservation(render_only=False))."
-        )
-    return {k: np.array(v, copy=True) for k, v in obs.items()}
 
 
 class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
@@ -79,7 +71,7 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
             meta = venv.get_attr("metadata", indices=[0])[0]
         except Exception:  # noqa: BLE001 - metadata is optional
             meta = None
-        self.reward = build_reward(reward, venv.observation_space, venv.action_space, meta)
+        self.reward = as_reward(reward, venv.observation_space, venv.action_space, meta)
         check_observation_space(self.reward, venv.observation_space)
         self.mixer = RewardMixer(self.reward, venv.num_envs, intrinsic_coef=intrinsic_coef,
                                  extrinsic_coef=extrinsic_coef, normalize=normalize, gamma=gamma,
@@ -89,7 +81,7 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
 
     def reset(self):
         obs = self.venv.reset()
-        self._last_obs = _copy_obs(obs)
+        self._last_obs = copy_obs(obs, "VecIntrinsicReward")
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -103,7 +95,7 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
                 "VecIntrinsicReward.step() was called before reset(): the reward needs O_t. "
                 "Fix: call venv.reset() first (SB3 algorithms do)."
             )
-        next_obs = _copy_obs(obs)
+        next_obs = copy_obs(obs, "VecIntrinsicReward")
         scored = next_obs
         done_idx = np.flatnonzero(dones)
         if done_idx.size:

@@ -6,11 +6,16 @@
 own (:class:`semi_reward.normalization.RewardNormalizer`, per env, forward-filtered, non-episodic),
 and the returned reward is ``intrinsic_coef * r_int + extrinsic_coef * r_ext``.
 
-Per call the order is: score every term (validates ``next_obs``), then ``reward.observe`` when
-training (validates everything, stores, trains when due), then update the normalizers. A bad batch
-raises before any state changes. Rows that are not valid transitions (the fake ``NEXT_STEP``
-autoreset step) are neither scored, stored, trained on nor counted by the normalizers; their
-intrinsic reward is 0.
+One reward call per step: ``reward.score_and_observe(..., exact=True)`` when training (the batch
+validated once, scored, stored, trained on when due; the fused path only where its numbers are
+those of ``score`` then ``observe``), ``reward.score`` otherwise; then the normalizers update. A
+reward of several terms answers that call with every term's components prefixed ``"<term>/"``
+(:class:`semi_reward.CombinedReward` does); one that does not override ``score_and_observe`` has
+each term scored, then ``reward.observe`` called. A
+bad batch raises before any state changes. Rows that are not valid transitions (the fake
+``NEXT_STEP`` autoreset step) are neither scored, stored, trained on nor counted by the
+normalizers; their intrinsic reward is 0. When every row is valid the batch goes to the reward as
+it is (no copy of the valid rows).
 """
 
 from __future__ import annotations
@@ -25,30 +30,25 @@ from gymnasium import spaces
 from semi_reward.base import IntrinsicReward
 from semi_reward.normalization import RewardNormalizer
 from semi_reward.persistence import read_file, write_file
+from semi_reward.registry import make_reward
 
 __all__ = [
     "RewardMixer",
     "MixerAPI",
-    "build_reward",
+    "as_reward",
     "check_mixing",
     "check_observation_space",
+    "copy_obs",
     "with_rows_replaced",
 ]
 
 
-def build_reward(reward: Any, observation_space: spaces.Space, action_space: spaces.Space,
-                 metadata: Mapping | None) -> IntrinsicReward:
+def as_reward(reward: Any, observation_space: spaces.Space, action_space: spaces.Space,
+              metadata: Mapping | None) -> IntrinsicReward:
     """Return ``reward`` if it is an :class:`IntrinsicReward`; build it from a spec string otherwise."""
     if isinstance(reward, IntrinsicReward):
         return reward
     if isinstance(reward, str):
-        try:
-            from semi_reward import make_reward  # provided by semi_reward.combined (baselines)
-        except ImportError as err:  # pragma: no cover - depends on the baselines module
-            raise TypeError(
-                f"cannot build reward {reward!r} from a string here ({err}); pass an IntrinsicReward "
-                "instance, e.g. semi_reward.SEMI(env.observation_space, env.action_space)"
-            ) from err
         return make_reward(reward, observation_space, action_space, metadata=metadata)
     raise TypeError(
         f"reward must be an IntrinsicReward (e.g. semi_reward.SEMI(...)) or a spec string such as "
@@ -121,6 +121,23 @@ def check_mixing(intrinsic_coef: Any, extrinsic_coef: Any, clip: Any) -> tuple[f
 
 def _rows(obs: Mapping[str, Any], idx: np.ndarray) -> dict[str, np.ndarray]:
     return {k: np.asarray(v)[idx] for k, v in obs.items() if not isinstance(v, Mapping)}
+
+
+def copy_obs(obs: Any, owner: str) -> dict[str, np.ndarray]:
+    """Copies of the array keys of a batched ``Dict`` observation (``owner`` names the caller in errors).
+
+    The wrappers keep the copy as the next ``O_t``: an env may reuse its observation buffers.
+
+    Example:
+        >>> copy_obs({"v": np.zeros((2, 1)), "info": {}}, "MyWrapper")["v"].shape
+        (2, 1)
+    """
+    if not isinstance(obs, Mapping):
+        raise TypeError(
+            f"{owner} needs Dict observations, the env returned {type(obs).__name__}. Fix: use an env "
+            "with a Dict observation space (e.g. AddRenderObservation(render_only=False))."
+        )
+    return {k: np.array(v, copy=True) for k, v in obs.items() if not isinstance(v, Mapping)}
 
 
 def with_rows_replaced(obs: Mapping[str, np.ndarray], rows: Iterable[tuple[int, Mapping[str, Any]]],
@@ -200,6 +217,8 @@ class RewardMixer:
         self.train = bool(train)
         self.terms = reward.terms()
         self.multi = len(self.terms) > 1
+        # a reward of several terms that scores and observes them in one call (CombinedReward)
+        self._combined_call = type(reward).score_and_observe is not IntrinsicReward.score_and_observe
         self.normalizers = {name: RewardNormalizer(self.num_envs, gamma, clip=clip) for name, _, _ in self.terms}
         self.last_metrics: dict[str, float] | None = None
         self._component_keys = [f"{name}/{c}" if self.multi else c
@@ -221,16 +240,24 @@ class RewardMixer:
         self.last_metrics = None
         if idx.size == 0:
             return r_int, comps
-        o, nx = _rows(obs, idx), _rows(next_obs, idx)
-        a = np.asarray(actions)[idx]
-        scores = [(name, w, term.score(o, a, nx)) for name, w, term in self.terms]
-        if self.train:
-            self.last_metrics = self.reward.observe(o, a, nx)
-        for name, w, sc in scores:
-            for c, v in sc.items():
-                comps[f"{name}/{c}" if self.multi else c][idx] = v
+        if idx.size == n:  # every row is a transition: the batch as it is
+            o, a, nx = obs, actions, next_obs
+        else:
+            o, a, nx = _rows(obs, idx), np.asarray(actions)[idx], _rows(next_obs, idx)
+        if self.multi and not self._combined_call:  # each term scored, then the reward observes
+            scores = {f"{name}/{c}": v for name, _, term in self.terms for c, v in term.score(o, a, nx).items()}
+            if self.train:
+                self.last_metrics = self.reward.observe(o, a, nx)
+        elif self.train:
+            scores, self.last_metrics = self.reward.score_and_observe(o, a, nx, exact=True)
+        else:
+            scores = self.reward.score(o, a, nx)
+        for name, w, term in self.terms:
+            prefix = f"{name}/" if self.multi else ""
+            for c in (*term.component_names, "total"):
+                comps[prefix + c][idx] = scores[prefix + c]
             total = np.zeros(n, dtype=np.float64)
-            total[idx] = sc["total"]
+            total[idx] = scores[prefix + "total"]
             if self.normalize:
                 total = self.normalizers[name](total, valid, update=self.train)
             r_int += (w * total).astype(np.float32)

@@ -11,7 +11,7 @@ from semi_reward.base import IntrinsicReward
 from semi_reward.wrappers.common import (
     MixerAPI,
     RewardMixer,
-    build_reward,
+    as_reward,
     check_mixing,
     check_observation_space,
 )
@@ -85,7 +85,7 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
                  train: bool = True, clip: float | None = None):
         check_mixing(intrinsic_coef, extrinsic_coef, clip)  # before anything is built
         super().__init__(env)
-        self.reward = build_reward(reward, env.observation_space, env.action_space, env.metadata)
+        self.reward = as_reward(reward, env.observation_space, env.action_space, env.metadata)
         check_observation_space(self.reward, env.observation_space)
         self.mixer = RewardMixer(self.reward, 1, intrinsic_coef=intrinsic_coef, extrinsic_coef=extrinsic_coef,
                                  normalize=normalize, gamma=gamma, train=train, clip=clip)

@@ -11,17 +11,14 @@ from semi_reward.base import IntrinsicReward
 from semi_reward.wrappers.common import (
     MixerAPI,
     RewardMixer,
-    build_reward,
+    as_reward,
     check_mixing,
     check_observation_space,
+    copy_obs,
     with_rows_replaced,
 )
 
 __all__ = ["VectorIntrinsicRewardWrapper"]
-
-
-def _copy_obs(obs) -> dict[str, np.ndarray]:
-    return {k: np.array(v, copy=True) for k, v in obs.items() if not isinstance(v, dict)}
 
 
 class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
@@ -69,7 +66,7 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
                  train: bool = True, clip: float | None = None):
         check_mixing(intrinsic_coef, extrinsic_coef, clip)  # before anything is built
         super().__init__(env)
-        self.reward = build_reward(reward, env.single_observation_space, env.single_action_space, env.metadata)
+        self.reward = as_reward(reward, env.single_observation_space, env.single_action_space, env.metadata)
         check_observation_space(self.reward, env.single_observation_space)
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         self.autoreset_mode = AutoresetMode(mode) if not isinstance(mode, AutoresetMode) else mode
@@ -81,7 +78,7 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
 
     def reset(self, *, seed=None, options: dict[str, Any] | None = None):
         obs, infos = self.env.reset(seed=seed, options=options)
-        new = _copy_obs(obs)
+        new = copy_obs(obs, "VectorIntrinsicRewardWrapper")
         mask = None if options is None else options.get("reset_mask")
         if mask is not None and self._last_obs is not None:
             mask = np.asarray(mask, dtype=bool)
@@ -101,7 +98,7 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
             )
         obs, r_ext, terminated, truncated, infos = self.env.step(actions)
         done = np.logical_or(terminated, truncated)
-        next_obs = _copy_obs(obs)
+        next_obs = copy_obs(obs, "VectorIntrinsicRewardWrapper")
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             valid = ~self._prev_done  # the step after a done one is the fake reset transition
         else:

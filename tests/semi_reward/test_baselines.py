@@ -10,16 +10,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from semi_reward import ICM, RND, Disagreement, IntrinsicReward
-from semi_reward.baseline_nets import (
-    EnsembleMLP,
-    FeatureCache,
+from semi_reward.baseline_encoders import (
     LogMelAudioEncoder,
-    ModalityNormalizer,
     NatureConvEncoder,
     build_baseline_encoder,
     mel_filterbank,
 )
 from semi_reward.encoders import AudioEncoder, ConvEncoder
+from semi_reward.feature_cache import FeatureCache
+from semi_reward.layers import EnsembleMLP
+from semi_reward.running_stats import ModalityNormalizer
 
 IMG = spaces.Box(0, 255, (16, 16, 3), np.uint8)
 VEC = spaces.Box(-1.0, 1.0, (4,), np.float32)

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import semi_reward
 from semi_reward import ICM, RND, SEMI, CombinedReward, Disagreement, IntrinsicReward, make_reward
-from semi_reward.combined import available_rewards, parse_spec, register_reward, unregister_reward
+from semi_reward.registry import available_rewards, parse_spec, register_reward, unregister_reward
 
 IMG = spaces.Box(0, 255, (16, 16, 3), np.uint8)
 AUD = spaces.Box(-1.0, 1.0, (256,), np.float32)

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from semi_reward import SEMI, IntrinsicReward, VectorIntrinsicRewardWrapper
 from semi_reward.fusion import fuse
-from semi_reward.semi import (
+from semi_reward.incongruity import (
     action_incongruity,
     false_negative_mask,
     perceptual_losses,

@@ -1,0 +1,107 @@
+"""One reward call per wrapper step, with the numbers of ``score`` then ``observe``, for every reward kind.
+
+A twin reward (same spec, same seed) is fed by hand, transition by transition, with ``score``
+then ``observe`` on the valid rows only (the ``NEXT_STEP`` autoreset rows left out); the wrapped
+reward must report the same components and end with the same trained model.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from _semi_reward_envs import GridAV
+
+from semi_reward import IntrinsicReward, VectorIntrinsicRewardWrapper, make_reward
+
+SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm"]
+N_ENVS = 4
+#: replay training every 8 transitions; "new": one minibatch of the step's 4 transitions per step,
+#: the schedule on which the fused path applies
+SCHEDULES = {
+    "replay": {"batch_size": 8, "learning_starts": 8, "train_freq": 8},
+    "new": {"batch_size": 4, "learning_starts": 4, "train_freq": 4, "train_on": "new"},
+}
+#: the rewards whose training pass on one minibatch scores as score() does
+FUSES_EXACTLY = {"icm", "icm-random", "disagreement"}
+
+
+def build(spec: str, schedule: str) -> IntrinsicReward:
+    space, actions = GridAV().observation_space, GridAV().action_space
+    kwargs = {"feature_dim": 16, "buffer_size": 200, "seed": 0, **SCHEDULES[schedule]}
+    baselines = [t for t in spec.split("+") if not t.startswith("semi")]
+    term_kwargs = {t: {"image_encoder": "semi"} for t in baselines}  # 16x16 images: below the nature CNN's 36
+    return make_reward(spec, space, actions, term_kwargs=term_kwargs, **kwargs)
+
+
+def nets_state(reward: IntrinsicReward) -> dict[str, torch.Tensor]:
+    out = {}
+    for name, _, term in reward.terms():
+        out.update({f"{name}/{k}": v for k, v in term.nets.state_dict().items()})
+    return out
+
+
+def rows(obs: dict, idx: np.ndarray) -> dict:
+    return {k: np.asarray(v)[idx] for k, v in obs.items()}
+
+
+@pytest.mark.parametrize("schedule", list(SCHEDULES))
+@pytest.mark.parametrize("spec", SPECS)
+def test_wrapper_step_equals_score_then_observe(spec, schedule):
+    reward, twin = build(spec, schedule), build(spec, schedule)
+    fused = []
+    for _, _, term in reward.terms():
+        real = term._fused_score_and_observe
+        term._fused_score_and_observe = lambda *a, _real=real: (fused.append(1), _real(*a))[1]
+    # episodes of 7 steps: NEXT_STEP fake transitions every 8th step of each env
+    envs = gym.vector.SyncVectorEnv([lambda: GridAV(episode_length=7)] * N_ENVS)
+    envs = VectorIntrinsicRewardWrapper(envs, reward, normalize=False)
+    obs, _ = envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    prev_done = np.zeros(N_ENVS, dtype=bool)
+    fake_rows = 0
+    for _ in range(30):
+        actions = rng.integers(0, 5, size=N_ENVS)
+        next_obs, r, term, trunc, infos = envs.step(actions)
+        idx = np.flatnonzero(~prev_done)
+        fake_rows += N_ENVS - idx.size
+        if idx.size:
+            ref = twin.score(rows(obs, idx), actions[idx], rows(next_obs, idx))
+            twin.observe(rows(obs, idx), actions[idx], rows(next_obs, idx))
+            for k, v in infos["reward_components"].items():
+                np.testing.assert_allclose(v[idx], ref[k], rtol=1e-5, atol=1e-6, err_msg=k)
+        for v in infos["reward_components"].values():
+            assert not v[prev_done].any()  # the fake transition is not scored
+        obs, prev_done = next_obs, term | trunc
+    assert fake_rows > 0
+    assert reward.num_observed == twin.num_observed == 30 * N_ENVS - fake_rows
+    mine, theirs = nets_state(reward), nets_state(twin)
+    assert mine.keys() == theirs.keys()
+    for k in mine:
+        torch.testing.assert_close(mine[k], theirs[k], rtol=1e-5, atol=1e-6, msg=k)
+    exact_terms = [t for t in spec.split("+") if t in FUSES_EXACTLY]
+    assert bool(fused) == (schedule == "new" and bool(exact_terms))
+
+
+def test_one_validation_and_no_copy_per_step():
+    reward = build("semi-pa", "replay")
+    calls = {"validate": 0, "score": 0, "observe": 0, "score_and_observe": 0}
+    for name in calls:
+        real = getattr(reward, "_validate" if name == "validate" else name)
+
+        def counted(*a, _real=real, _name=name, **k):
+            calls[_name] += 1
+            return _real(*a, **k)
+
+        setattr(reward, "_validate" if name == "validate" else name, counted)
+    seen = []
+    real_sao = reward.score_and_observe
+    reward.score_and_observe = lambda o, a, n, **k: (seen.append(n), real_sao(o, a, n, **k))[1]
+    envs = VectorIntrinsicRewardWrapper(gym.vector.SyncVectorEnv([GridAV] * N_ENVS), reward)
+    envs.reset(seed=0)
+    for step in range(1, 4):
+        envs.step(np.zeros(N_ENVS, dtype=np.int64))
+        assert calls == {"validate": step, "score": 0, "observe": 0, "score_and_observe": step}
+        # every row valid: the reward got the wrapper's own arrays (the next O_t), not copies of them
+        assert all(seen[-1][k] is envs._last_obs[k] for k in envs._last_obs)
