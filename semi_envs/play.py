@@ -1,7 +1,8 @@
 """Play an audio-visual env with the keyboard, seeing the upscaled frame and hearing its sound.
 
-Run ``python -m semi_envs.play SEMI/<Name>-AV-v0`` (or an ``-ALE-AV-v0`` id). Needs pygame, the
-optional extra ``pip install "semi-gym[play]"``.
+:func:`play` is the library call; the command is ``semi-play SEMI/<Name>-AV-v0`` (or an
+``-ALE-AV-v0`` id; :mod:`semi_gym.play`). Needs pygame, the optional extra
+``pip install "semi-gym[play]"``.
 
 Keys: arrows or WASD move, SPACE fires; actions whose names are not a direction/fire combination
 (e.g. ``USE``) get the number keys 1-9 in order (the mapping is printed at start). ViZDoom's
@@ -27,7 +28,6 @@ Example:
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
@@ -42,7 +42,6 @@ __all__ = [
     "KeyMap",
     "action_from_keys",
     "action_names",
-    "main",
     "parse_action",
     "play",
     "to_pcm",
@@ -292,9 +291,7 @@ def play(
     """
     pygame = _import_pygame()
     check_display()  # before the env is built or any device is opened
-    if isinstance(env, str):
-        import semi_envs  # noqa: F401  (registers the ids)
-
+    if isinstance(env, str):  # the ids are registered: this module's package is imported
         made = gym.make(env, render_mode="rgb_array")
         try:  # an env made here is closed here (ViZDoom: ends its engine process)
             return play(made, seed=seed, scale=scale, fps=fps, sound=sound, max_steps=max_steps,
@@ -373,24 +370,3 @@ def play(
     finally:
         pygame.quit()
     return {"steps": steps, "episodes": episodes, "returns": [*returns, ret]}
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m semi_envs.play ENV_ID [--seed S] [--scale N] [--fps F] [--mute]``."""
-    parser = argparse.ArgumentParser(description="Play a SEMI audio-visual env with the keyboard.")
-    parser.add_argument("env_id", help="e.g. SEMI/Breakout-ALE-AV-v0")
-    parser.add_argument("--seed", type=int, default=None)
-    parser.add_argument("--scale", type=int, default=None, help="window scale factor")
-    parser.add_argument("--fps", type=float, default=None, help="steps per second")
-    parser.add_argument("--mute", action="store_true", help="no sound")
-    args = parser.parse_args(argv)
-    try:
-        result = play(args.env_id, seed=args.seed, scale=args.scale, fps=args.fps, sound=not args.mute)
-    except (NoDisplayError, gym.error.DependencyNotInstalled) as exc:
-        print(f"semi_envs.play: error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    print(f"steps {result['steps']}, episodes {result['episodes']}, returns {result['returns']}")
-
-
-if __name__ == "__main__":
-    main()

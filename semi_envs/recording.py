@@ -12,9 +12,9 @@ whose ``metadata["audio_channels"]`` is ``C > 1`` has channels-first audio ``(C,
 ids: ``(2, L)``, left then right): it is recorded with all its channels (a stereo WAV, a stereo
 AAC track), see :func:`env_audio_channels`.
 
-Command line::
+Command line (:mod:`semi_gym.record`)::
 
-    python -m semi_envs.recording SEMI/Breakout-ALE-AV-v0 runs/breakout --steps 300
+    semi-record SEMI/Breakout-ALE-AV-v0 runs/breakout --steps 300
 
 Example:
     >>> import numpy as np, pathlib, tempfile, wave
@@ -29,7 +29,6 @@ Example:
 
 from __future__ import annotations
 
-import argparse
 import shutil
 import subprocess
 import tempfile
@@ -46,7 +45,6 @@ __all__ = [
     "Episode",
     "env_audio_channels",
     "env_sample_rate",
-    "main",
     "record_episode",
     "rollout",
     "upscale",
@@ -313,25 +311,3 @@ def record_episode(
             "mp4": write_mp4(stem, episode.frames, episode.audio, episode.sample_rate, episode.fps)
         }
     return write_gif_wav(stem, episode.frames, episode.audio, episode.sample_rate, episode.fps)
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m semi_envs.recording ENV_ID OUT [--steps N] [--seed S] [--fmt auto|mp4|gif]``."""
-    parser = argparse.ArgumentParser(description="Record an episode of a SEMI env with its sound.")
-    parser.add_argument("env_id", help="e.g. SEMI/Breakout-ALE-AV-v0")
-    parser.add_argument("out", help="output path without suffix")
-    parser.add_argument("--steps", type=int, default=500)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--fmt", choices=("auto", "mp4", "gif"), default="auto")
-    args = parser.parse_args(argv)
-    import semi_envs  # noqa: F401  (registers the ids)
-
-    env = gym.make(args.env_id, render_mode="rgb_array")
-    paths = record_episode(env, args.out, max_steps=args.steps, seed=args.seed, fmt=args.fmt)
-    env.close()
-    for kind, p in paths.items():
-        print(f"{kind}: {p}")
-
-
-if __name__ == "__main__":
-    main()

@@ -129,17 +129,3 @@ def test_ale_observations_do_not_share_memory_across_steps(kwargs):
         for k in a:
             assert not np.shares_memory(a[k], b[k]), k
     env.close()
-
-
-# ----------------------------------------------------------------------------- play
-def test_play_without_a_display_exits_2_with_the_fix():
-    import os
-    import subprocess
-    import sys
-
-    pytest.importorskip("pygame")
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
-    out = subprocess.run([sys.executable, "-m", "semi_envs.play", "SEMI/Paddle-AV-v0"], env=env,
-                         capture_output=True, text=True, timeout=60)
-    assert out.returncode == 2
-    assert "no display" in out.stderr and "Fix:" in out.stderr and "SDL_VIDEODRIVER=dummy" in out.stderr
