@@ -1,0 +1,151 @@
+"""The import rules between the packages, checked on the source of every module (``ast``, nothing imported).
+
+* ``semi_envs`` and ``semi_reward`` never import each other;
+* the reward core (``semi_reward`` outside ``semi_reward/sb3`` and ``semi_reward/rllib``) never imports
+  ``stable_baselines3``, ``ray`` or the applications (``semi_gym``);
+* the arcade games (``semi_envs/arcade``) never import Fetch, ALE, ViZDoom, ``mujoco`` or ``ale_py``;
+* the libraries (``semi_envs``, ``semi_reward``) never import ``semi_gym`` or ``benchmarks``;
+* no module imports its own top-level package (``from semi_reward import X`` inside ``semi_reward``:
+  import ``X`` from the module that defines it); a package's ``__init__`` may import its subpackages.
+
+Every import counts: at module level, inside functions, under ``TYPE_CHECKING``, and relative ones.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("semi_envs", "semi_reward", "semi_gym")
+
+
+@dataclass(frozen=True)
+class Import:
+    module: str  # the importing module, e.g. "semi_reward.wrappers.common"
+    path: str  # its file, relative to the repository
+    line: int
+    name: str  # the module imported, absolute (relative imports resolved), e.g. "semi_reward.registry"
+
+
+def _top(name: str) -> str:
+    return name.split(".")[0]
+
+
+def _within(name: str, *prefixes: str) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in prefixes)
+
+
+def imports_in(source: str, module: str, is_package: bool = False) -> list[tuple[int, str]]:
+    """``(line, imported module)`` of every import statement in ``source`` (the module ``module``).
+
+    ``from a import b`` counts as an import of ``a``; relative imports are made absolute.
+
+    Example:
+        >>> imports_in("from . import x\\ndef f():\\n    import numpy.linalg", "pkg.sub.mod")
+        [(1, 'pkg.sub'), (3, 'numpy.linalg')]
+    """
+    package = module if is_package else module.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module or ""
+            out.append((node.lineno, name))
+    return sorted(out)
+
+
+def all_imports(root: Path = ROOT) -> Iterator[Import]:
+    """Every import of every module of the packages under ``root``."""
+    for package in PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            rel = path.relative_to(root)
+            parts = list(rel.with_suffix("").parts)
+            is_package = parts[-1] == "__init__"
+            module = ".".join(parts[:-1] if is_package else parts)
+            for line, name in imports_in(path.read_text(), module, is_package):
+                yield Import(module, rel.as_posix(), line, name)
+
+
+def _reward_core(module: str) -> bool:
+    return _within(module, "semi_reward") and not _within(module, "semi_reward.sb3", "semi_reward.rllib")
+
+
+def _self_import(imp: Import) -> bool:
+    # `import semi_reward` / `from semi_reward import X` inside semi_reward, except in its own __init__
+    return imp.name == _top(imp.module) and imp.module != _top(imp.module)
+
+
+#: rule -> (applies to the importing module, forbidden import)
+RULES: dict[str, tuple[Callable[[str], bool], Callable[[Import], bool]]] = {
+    "semi_envs never imports semi_reward": (
+        lambda m: _within(m, "semi_envs"), lambda i: _within(i.name, "semi_reward")),
+    "semi_reward never imports semi_envs": (
+        lambda m: _within(m, "semi_reward"), lambda i: _within(i.name, "semi_envs")),
+    "the reward core never imports stable_baselines3, ray or the apps": (
+        _reward_core, lambda i: _within(i.name, "stable_baselines3", "ray", "semi_gym")),
+    "the arcade games never import Fetch, ALE, ViZDoom, mujoco or ale_py": (
+        lambda m: _within(m, "semi_envs.arcade"),
+        lambda i: _within(i.name, "semi_envs.fetch", "semi_envs.ale", "semi_envs.vizdoom", "vizdoom", "mujoco",
+                          "ale_py", "gymnasium_robotics")),
+    "the libraries never import semi_gym or benchmarks": (
+        lambda m: _within(m, "semi_envs", "semi_reward"), lambda i: _within(i.name, "semi_gym", "benchmarks")),
+    "no module imports its own top-level package": (lambda m: True, _self_import),
+}
+
+
+def violations(rule: str, root: Path = ROOT) -> list[str]:
+    applies, forbidden = RULES[rule]
+    return [f"{i.path}:{i.line} imports {i.name}" for i in all_imports(root) if applies(i.module) and forbidden(i)]
+
+
+@pytest.mark.parametrize("rule", list(RULES))
+def test_import_rule(rule):
+    bad = violations(rule)
+    assert not bad, (f"{rule}, but:\n  " + "\n  ".join(bad) + "\nFix: import the name from the module that "
+                     "defines it (e.g. semi_reward.registry for make_reward), or move the code to the layer "
+                     "allowed to import it (the SB3/RLlib integrations, semi_gym).")
+
+
+def test_every_package_is_read():
+    modules = {i.module for i in all_imports()}
+    for expected in ("semi_envs.arcade.engine", "semi_reward.wrappers.common", "semi_reward.sb3.vec_env",
+                     "semi_gym.explore"):
+        assert expected in modules
+
+
+def test_the_rules_catch_each_kind_of_forbidden_import(tmp_path):
+    sources = {
+        "semi_reward/__init__.py": "from semi_reward import base\n",  # a package's own subpackage: allowed
+        "semi_reward/base.py": "def f():\n    import stable_baselines3\n",
+        "semi_reward/wrappers/__init__.py": "",
+        "semi_reward/wrappers/common.py": "from .. import make_reward\n",
+        "semi_reward/sb3/vec_env.py": "import stable_baselines3\n",  # the SB3 integration may
+        "semi_envs/arcade/games/paddle.py": "from semi_envs.fetch import rgbd\nimport semi_reward.utils\n",
+        "semi_envs/play.py": "import semi_gym.explore\n",
+        "semi_gym/explore.py": "from semi_reward import make_reward\nimport semi_envs\n",  # the apps may
+    }
+    for rel, text in sources.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    found = {rule: violations(rule, tmp_path) for rule in RULES}
+    assert found == {
+        "semi_envs never imports semi_reward": ["semi_envs/arcade/games/paddle.py:2 imports semi_reward.utils"],
+        "semi_reward never imports semi_envs": [],
+        "the reward core never imports stable_baselines3, ray or the apps": [
+            "semi_reward/base.py:2 imports stable_baselines3"],
+        "the arcade games never import Fetch, ALE, ViZDoom, mujoco or ale_py": [
+            "semi_envs/arcade/games/paddle.py:1 imports semi_envs.fetch"],
+        "the libraries never import semi_gym or benchmarks": ["semi_envs/play.py:1 imports semi_gym.explore"],
+        "no module imports its own top-level package": ["semi_reward/wrappers/common.py:1 imports semi_reward"],
+    }
