@@ -212,7 +212,7 @@ class NoDisplayError(RuntimeError):
 
 _NO_DISPLAY_FIX = (
     "Fix: run it in a desktop session (or over ssh -X), or record the env instead: "
-    "python -m semi_envs.recording ENV_ID OUT_DIR --steps 300 (video and sound files); for "
+    "semi-record ENV_ID OUT --steps 300 (video and sound files); for "
     "scripted runs without a window set SDL_VIDEODRIVER=dummy."
 )
 
