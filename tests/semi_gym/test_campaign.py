@@ -210,8 +210,32 @@ def test_resume_refuses_a_checkpoint_of_other_options(tmp_path: Path, monkeypatc
 
 
 def test_random_policy_rows_are_reproducible_and_need_no_reward(tmp_path: Path) -> None:
-    a = run_explore(_config(tmp_path / "a", "random"))
-    b = run_explore(_config(tmp_path / "b", "random"))
+    a = run_explore(_config(tmp_path / "a", "random", env_kwargs={"max_steps": 40}))
+    b = run_explore(_config(tmp_path / "b", "random", env_kwargs={"max_steps": 40}))
     assert len(a.rows) == 6 and a.model is None and a.reward is None
-    assert [r["extrinsic_return"] for r in a.rows] == [r["extrinsic_return"] for r in b.rows]
-    assert np.isfinite([r["extrinsic_return"] for r in a.rows[1:]]).all()
+    assert [r["timesteps"] for r in a.rows] == [64.0 * i for i in range(1, 7)]
+    np.testing.assert_array_equal([r["extrinsic_return"] for r in a.rows], [r["extrinsic_return"] for r in b.rows])
+    np.testing.assert_array_equal([r["episodes"] for r in a.rows], [r["episodes"] for r in b.rows])
+    assert sum(r["episodes"] for r in a.rows) >= 6 * 2 * 32 // 40 - 2 and np.isfinite(a.rows[-1]["extrinsic_return"])
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "benchmarks" / "campaigns").glob("*.toml")), ids=lambda p: p.stem)
+def test_the_committed_campaign_files_parse_into_valid_runs(path: Path, tmp_path: Path) -> None:
+    import gymnasium as gym
+
+    import semi_envs  # noqa: F401
+
+    campaign = load_campaign(path, tmp_path)
+    assert campaign.runs and campaign.description
+    assert {r.seed for r in campaign.runs} == {0, 1, 2}
+    assert all(r.env in gym.registry for r in campaign.runs)
+    assert len(load_campaign(path, tmp_path, quick=True).runs) == len(campaign.runs) // 3
+
+
+@pytest.mark.slow
+def test_quick_table1_campaign_produces_its_table(tmp_path: Path) -> None:
+    path = REPO / "benchmarks" / "campaigns" / "table1-fetchpush.toml"
+    assert main([str(path), "--quick", "--out", str(tmp_path), "--jobs", "2"]) == 0
+    report = (tmp_path / "report.md").read_text()
+    for reward in ("random", "none", "icm", "disagreement", "rnd", "semi-p", "semi-pa", "icm+semi-pa", "disagreement+semi-pa"):
+        assert f"| {reward} | 1 |" in report
