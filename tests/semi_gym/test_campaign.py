@@ -210,8 +210,8 @@ def test_resume_refuses_a_checkpoint_of_other_options(tmp_path: Path, monkeypatc
 
 
 def test_random_policy_rows_are_reproducible_and_need_no_reward(tmp_path: Path) -> None:
-    a = run_explore(_config(tmp_path / "a", "random", env_kwargs={"max_steps": 40}))
-    b = run_explore(_config(tmp_path / "b", "random", env_kwargs={"max_steps": 40}))
+    a = run_explore(_config(tmp_path / "a", "random", env_kwargs={"max_episode_steps": 40}))
+    b = run_explore(_config(tmp_path / "b", "random", env_kwargs={"max_episode_steps": 40}))
     assert len(a.rows) == 6 and a.model is None and a.reward is None
     assert [r["timesteps"] for r in a.rows] == [64.0 * i for i in range(1, 7)]
     np.testing.assert_array_equal([r["extrinsic_return"] for r in a.rows], [r["extrinsic_return"] for r in b.rows])
