@@ -8,6 +8,12 @@ actions. For every ``SEMI/<Name>-AV-v0`` arcade id:
 * batched (``gymnasium.make_vec(id, num_envs=64)``: the ``vector_entry_point``, all envs stepped as
   arrays, NEXT_STEP autoreset), aggregate env steps per second.
 
+The games' rules are numba kernels compiled on first use and cached on disk. Compile warm-up is
+reported apart from the rates: two fresh processes make, reset and step every game once (single
+and batched) with ``NUMBA_CACHE_DIR`` set to a new empty folder, the first compiling everything
+(first process), the second loading the first's cache (cached); the rates are measured after the
+warm-up of this process.
+
 The machine is shared, so every measurement is repeated in rounds that interleave ALE and the games,
 rates are steps per CPU second of this process (``time.process_time``: other jobs' load changes wall
 time far more than it changes CPU time; wall-clock rates are recorded too), and the medians are
@@ -27,6 +33,9 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -71,6 +80,31 @@ def _time_vector(env, seconds: float, rng: np.random.Generator) -> tuple[float, 
     return n_env_steps / (time.process_time() - c0), n_env_steps / (time.perf_counter() - t0)
 
 
+_WARMUP = """
+import json, sys, time
+t0 = time.perf_counter()
+import gymnasium as gym, numpy as np, semi_envs
+out = {"import_s": time.perf_counter() - t0}
+for env_id in sys.argv[1:]:
+    t = time.perf_counter()
+    env = gym.make(env_id); env.reset(seed=0); env.step(0)
+    vec = gym.make_vec(env_id, num_envs=2); vec.reset(seed=0); vec.step(np.zeros(2, np.int64))
+    out[env_id] = time.perf_counter() - t
+print(json.dumps(out))
+"""
+
+
+def _warmup(ids: list[str]) -> dict[str, dict[str, float]]:
+    """Seconds to make, reset and step each game once in a new process: compiling, then cached."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        runs = {}
+        for kind in ("first_process", "cached"):
+            done = subprocess.run([sys.executable, "-c", _WARMUP, *ids], env=env, capture_output=True, text=True, check=True)
+            runs[kind] = json.loads(done.stdout.strip().splitlines()[-1])
+    return runs
+
+
 def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark; print a table and write the JSON results."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -79,6 +113,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seconds", type=float, default=1.0, help="seconds per measurement")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (medians are reported)")
     parser.add_argument("--no-ale", action="store_true", help="skip the ALE baseline (no ratios)")
+    parser.add_argument("--no-warmup", action="store_true", help="skip the compile warm-up measurement")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "bench_arcade.json"))
     args = parser.parse_args(argv)
 
@@ -89,6 +124,7 @@ def main(argv: list[str] | None = None) -> dict:
         if missing:
             parser.error(f"unknown games {missing}; registered: {semi_envs.registered_ids()}")
     rng = np.random.default_rng(0)
+    warmup = None if args.no_warmup else _warmup(ids)
 
     ale = None
     if not args.no_ale:
@@ -98,6 +134,11 @@ def main(argv: list[str] | None = None) -> dict:
         ale = gym.make("ALE/MsPacman-v5", sound_obs=True)
     singles = {i: gym.make(i) for i in ids}
     vectors = {i: gym.make_vec(i, num_envs=args.num_envs) for i in ids}
+    for i in ids:  # this process's warm-up (compiled or loaded kernels), outside the timings
+        singles[i].reset(seed=0)
+        singles[i].step(0)
+        vectors[i].reset(seed=0)
+        vectors[i].step(np.zeros(args.num_envs, np.int64))
 
     samples: dict[str, list[float]] = {"ale": []}
     wall: dict[str, list[float]] = {"ale": []}
@@ -130,6 +171,13 @@ def main(argv: list[str] | None = None) -> dict:
         rows.append({"id": i, "single_steps_per_s": s, "vector_steps_per_s": v, "single_x_ale": rs, "vector_x_ale": rv})
         print(f"{i:34s} {s:15,.0f} {rs or float('nan'):7.2f} {v:16,.0f} {rv or float('nan'):7.2f}")
 
+    if warmup is not None:
+        print(f"compile warm-up (make, reset, one step of the single and a 2-env batched env, new process):")
+        print(f"{'env':34s} {'first process s':>16s} {'cached s':>9s}")
+        print(f"{'import gymnasium, semi_envs':34s} {warmup['first_process']['import_s']:16.2f} {warmup['cached']['import_s']:9.2f}")
+        for i in ids:
+            print(f"{i:34s} {warmup['first_process'][i]:16.2f} {warmup['cached'][i]:9.2f}")
+
     result = {
         "command": "python benchmarks/bench_arcade.py " + " ".join(argv if argv is not None else os.sys.argv[1:]),
         "baseline": "ALE/MsPacman-v5 sound_obs=True (frameskip 4), random actions",
@@ -141,6 +189,8 @@ def main(argv: list[str] | None = None) -> dict:
         "samples": samples,
         "wall_samples": wall,
         "games": rows,
+        "warmup_s": warmup,
+        "load_average": os.getloadavg(),
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__},
         "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

@@ -13,6 +13,7 @@ from collections import namedtuple
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 from gymnasium import spaces
 
@@ -27,10 +28,6 @@ STEP_SECONDS = 0.064
 DEFAULT_SAMPLE_RATE = 16000
 _MAX_SIZE = 1024
 _MAX_ACTIONS = 64
-# The single game's actions as the read-only (1,) arrays the kernels take.
-_ACTION_ARRAYS = [np.array([k], np.int64) for k in range(_MAX_ACTIONS)]
-for _a in _ACTION_ARRAYS:
-    _a.flags.writeable = False
 _ENGINE_OPTIONS = (
     "image_size", "size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
     "sound_design", "sound_seed", "incongruity", "sound_dropout",
@@ -92,6 +89,11 @@ def _parse_size(size: Any, native: tuple[int, int]) -> tuple[int, int]:
             f"[{native[1]}, {_MAX_SIZE}]; for smaller images add gymnasium.wrappers.ResizeObservation"
         )
     return hw
+
+
+def _entry(kernel: Any, *args: Any) -> Any:
+    """``kernel``'s compiled entry point for the types of ``args`` (compiled, or loaded from the cache)."""
+    return kernel.compile(tuple(numba.typeof(a) for a in args))
 
 
 class ArcadeGame:
@@ -273,15 +275,30 @@ class ArcadeGame:
             cls.State.__module__ = cls.__module__
 
     def _bind(self) -> None:
-        """The namedtuples of arrays the compiled rules receive: ``e`` (engine) and ``s`` (game state)."""
+        """The namedtuples of arrays the compiled rules receive (``e``: engine, ``s``: game state),
+        and the kernels' compiled entry points for their types.
+
+        Calling an entry point skips numba's per-call type dispatch, which costs about 20 us for
+        two dozen arrays in a namedtuple (more than a single env's whole update). The argument
+        types never change: the arrays are made here with fixed dtypes, actions are passed as a
+        C-contiguous int64 array, canvases and audio are new arrays of one dtype and layout.
+        """
         self.e = Engine(self._rstate, self.counts, self.score, self.lives, self.steps, self.terminated,
                         self._request, self.palettes, self._active)
-        self.s = self.State(*(getattr(self, f) for f in self.State._fields)) if self._state_spec else None
+        self.s = self.State(*(getattr(self, f) for f in self.State._fields))
+        B = self.num_envs
+        self._action = np.zeros(1, np.int64)  # the single game's action
+        self._update = _entry(self.update_kernel, np.zeros(B, np.int64), self.e, self.s)
+        self._draw = _entry(self.draw_kernel, np.empty((B, *self.canvas_shape, 3), np.uint8), self.e, self.s)
+        self._mix = _entry(
+            mix_step, self.counts, self._rep, self._others, self._bank_eb, self.sound_cap, 0.0, 0.0,
+            self._ikey, self.steps, self.audio, self.incongruent,
+        )
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state.pop("e", None)
-        state.pop("s", None)
+        for key in ("e", "s", "_update", "_draw", "_mix"):  # rebuilt by _bind
+            del state[key]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -416,7 +433,8 @@ class ArcadeGame:
         self.counts.fill(0)
         self.terminated[0] = False
         before = self.score.item()
-        self.update(_ACTION_ARRAYS[action])
+        self._action[0] = action
+        self.update(self._action)
         self.steps[0] += 1
         reward = float(self.score.item() - before)
         terminated = bool(self.terminated.item()) or self.lives.item() <= 0
@@ -429,7 +447,7 @@ class ArcadeGame:
         active = self.active
         if active is not None:
             self._active[:] = active
-        self.update_kernel(actions, self.e, self.s)
+        self._update(np.ascontiguousarray(actions, np.int64), self.e, self.s)
         if active is not None:
             self._active.fill(True)
             self.active = None
@@ -443,7 +461,7 @@ class ArcadeGame:
     def _mix_audio(self) -> None:
         """This step's audio (and history) from its event counts (see :func:`~semi_envs.arcade.audio.mix_step`)."""
         audio = np.empty((self.num_envs, self.window), np.float32)
-        self._any_event = mix_step(
+        self._any_event = self._mix(
             self.counts, self._rep, self._others, self._bank_eb, self.sound_cap, self.sound_dropout,
             self._pq if self._perturb else 0.0, self._ikey, self.steps, audio, self.incongruent,
         )
@@ -455,7 +473,7 @@ class ArcadeGame:
     def frame(self) -> np.ndarray:
         """Draw and return a new ``(B, h, w, 3)`` uint8 RGB canvas at native resolution."""
         canvas = np.empty((self.num_envs, *self.canvas_shape, 3), np.uint8)
-        self.draw_kernel(canvas, self.e, self.s)
+        self._draw(canvas, self.e, self.s)
         return canvas
 
     def observe(self) -> dict[str, np.ndarray]:
