@@ -7,16 +7,25 @@ that machine load hits them alike. Reported per arm: env steps per second of the
 loop (sampling, reward scoring and training, PPO updates), measured from the end of the first
 iteration to the end of the last (the first iteration holds start-up: Ray actors, env creation).
 
+For the RLlib arms it also measures the env runners' sampling alone (all runners sampling one
+fragment at once, no learning): the share of an iteration that more runners parallelise.
+
 It also measures what crosses the network per iteration on a cluster: the sampled episodes
 (env runners -> Learner), the policy weights (Learner -> every env runner) and the reward
 module's checkpoint state (pickled sizes, the way Ray ships them).
 
+``--learning`` instead trains each backend for ``--steps`` steps per seed (``--seeds``) and compares
+what they learn: SEMI's alignment accuracy and the extrinsic return per iteration, the mean over
+the last quarter of the iterations, and a figure of both curves.
+
 Usage (the RLlib arms need ``.venv-rllib``: ``SEMI_RLLIB=1 bash scripts/install.sh``)::
 
-    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py                 # Fetch, 4 iterations
-    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py --env SEMI/Paddle-AV-v0
+    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py                 # Fetch, 5 iterations
+    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py --learning --env SEMI/Paddle-AV-v0 \
+        --steps 16384 --seeds 0,1
 
-Writes ``benchmarks/results/rllib_scaling.json``.
+Writes ``benchmarks/results/rllib_scaling.json`` (``--learning``: ``rllib_learning/`` there, with
+each run's ``progress.csv``, ``summary.json`` and ``curves.png``).
 """
 
 from __future__ import annotations
@@ -39,6 +48,60 @@ def _rate(rows: list[dict[str, float]]) -> float:
     return (last["timesteps"] - first["timesteps"]) / max(last["time_s"] - first["time_s"], 1e-9)
 
 
+def learning(args: argparse.Namespace) -> None:
+    """Train both backends on the same budget per seed; keep the CSVs, a summary and a figure."""
+    import shutil
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from semi_gym.explore import ExploreConfig, run_explore
+
+    out = RESULTS / "rllib_learning"
+    out.mkdir(parents=True, exist_ok=True)
+    runs: dict[str, list[list[dict[str, float]]]] = {"sb3": [], "rllib": []}
+    summary: dict[str, Any] = {"env": args.env, "reward": args.reward, "steps": args.steps, "n_envs": args.n_envs,
+                               "n_steps": args.n_steps, "seeds": args.seeds, "runs": []}
+    for seed in (int(x) for x in args.seeds.split(",")):
+        for backend in ("sb3", "rllib"):
+            with tempfile.TemporaryDirectory() as tmp:
+                config = ExploreConfig(env=args.env, reward=args.reward, steps=args.steps, n_envs=args.n_envs,
+                                       n_steps=args.n_steps, backend=backend, num_env_runners=1, seed=seed,
+                                       out=tmp, progress=False, verbose=0)
+                rows = run_explore(config).rows
+                shutil.copy(Path(tmp) / "progress.csv", out / f"{backend}_s{seed}.csv")
+            runs[backend].append(rows)
+            tail = rows[-max(1, len(rows) // 4):]
+            entry = {"backend": backend, "seed": seed, "wall_s": rows[-1]["time_s"], "steps": rows[-1]["timesteps"]}
+            for key in ("semi/alignment_accuracy", "semi/alignment_chance", "extrinsic_return"):
+                vals = [r[key] for r in tail if key in r and r[key] == r[key]]
+                entry[f"last_quarter/{key}"] = float(sum(vals) / len(vals)) if vals else None
+            summary["runs"].append(entry)
+            print(entry, flush=True)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for backend, color in (("sb3", "tab:blue"), ("rllib", "tab:orange")):
+        for i, rows in enumerate(runs[backend]):
+            steps = [r["timesteps"] for r in rows]
+            label = backend if i == 0 else None
+            axes[0].plot(steps, [r.get("semi/alignment_accuracy", float("nan")) for r in rows], color=color,
+                         alpha=0.8, label=label)
+            axes[1].plot(steps, [r.get("extrinsic_return", float("nan")) for r in rows], "o-", color=color,
+                         markersize=3, alpha=0.8, label=label)
+    axes[0].set_ylabel("SEMI alignment accuracy")
+    axes[1].set_ylabel("extrinsic return")
+    axes[1].set_xlabel("environment steps")
+    axes[0].set_title(f"{args.env} - {args.reward}: SB3 vs RLlib backend ({args.seeds} seeds)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "curves.png", dpi=100)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"wrote {out}/")
+
+
 def run_arm(args: argparse.Namespace, backend: str, runners: int) -> dict[str, Any]:
     from semi_gym.explore import ExploreConfig, run_explore
 
@@ -54,6 +117,45 @@ def run_arm(args: argparse.Namespace, backend: str, runners: int) -> dict[str, A
             "envs_per_runner": per_runner if backend == "rllib" else args.n_envs,
             "iterations": len(rows), "steps": rows[-1]["timesteps"], "wall_s": rows[-1]["time_s"],
             "steps_per_s": _rate(rows)}
+
+
+def sampling_rate(args: argparse.Namespace, runners: int, rounds: int = 3) -> float:
+    """Env steps per second of the env runners alone (policy inference and env steps, no learning).
+
+    All runners sample one fragment (``--n-steps`` per env) at once, ``rounds`` times after a
+    warm-up round: what adding env runners parallelises, without the Learner's fixed share.
+    """
+    import time
+
+    import ray
+    from ray.tune.registry import register_env
+
+    from semi_gym.explore import ExploreConfig
+    from semi_gym.rllib_backend import ENV_NAME, _probe_env, build_algorithm_config, make_env
+
+    config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
+                           backend="rllib", num_env_runners=runners,
+                           num_envs_per_runner=max(1, args.n_envs // max(1, runners)), seed=args.seed)
+    ray.init(num_cpus=max(os.cpu_count() or 1, runners + 1), include_dashboard=False, log_to_driver=False,
+             configure_logging=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1",
+                                                                "MUJOCO_GL": os.environ["MUJOCO_GL"]}})
+    register_env(ENV_NAME, make_env)
+    algo = build_algorithm_config(config, *_probe_env(config)).build_algo()
+    group = algo.env_runner_group
+    local = runners == 0
+
+    def sample(runner):
+        return sum(len(e) for e in runner.sample())
+
+    try:
+        sum(group.foreach_env_runner(sample, local_env_runner=local))
+        t0, steps = time.perf_counter(), 0
+        for _ in range(rounds):
+            steps += sum(group.foreach_env_runner(sample, local_env_runner=local))
+        return steps / (time.perf_counter() - t0)
+    finally:
+        algo.stop()
+        ray.shutdown()
 
 
 def network_sizes(args: argparse.Namespace) -> dict[str, float]:
@@ -102,8 +204,14 @@ def main() -> None:
     p.add_argument("--no-sizes", dest="sizes", action="store_false", help="leave the network sizes out")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(RESULTS / "rllib_scaling.json"))
+    p.add_argument("--learning", action="store_true", help="compare what the backends learn instead")
+    p.add_argument("--steps", type=int, default=16384, help="--learning: env steps per run")
+    p.add_argument("--seeds", default="0,1", help="--learning: seeds, comma-separated")
     args = p.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
+    if args.learning:
+        learning(args)
+        return
 
     arms = []
     if args.sb3:
@@ -111,16 +219,18 @@ def main() -> None:
         print(arms[-1], flush=True)
     for runners in (int(r) for r in args.runners.split(",")):
         arms.append(run_arm(args, "rllib", runners))
+        arms[-1]["sampling_steps_per_s"] = sampling_rate(args, runners)
         print(arms[-1], flush=True)
     report: dict[str, Any] = {"env": args.env, "reward": args.reward, "n_envs": args.n_envs, "n_steps": args.n_steps,
                               "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}, "arms": arms}
     if args.sizes:
         report["network"] = network_sizes(args)
         print(report["network"], flush=True)
-    print("\n| backend | env runners x envs | steps/s |\n|---|---|---|")
+    print("\n| backend | env runners x envs | training steps/s | sampling steps/s |\n|---|---|---|---|")
     for a in arms:
         layout = f"{a['env_runners']} x {a['envs_per_runner']}" if a["backend"] == "rllib" else f"1 process x {a['envs_per_runner']}"
-        print(f"| {a['backend']} | {layout} | {a['steps_per_s']:.1f} |")
+        sampling = f"{a['sampling_steps_per_s']:.1f}" if "sampling_steps_per_s" in a else "-"
+        print(f"| {a['backend']} | {layout} | {a['steps_per_s']:.1f} | {sampling} |")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -46,6 +46,7 @@ continues exactly; about 160 MB for SEMI's 10,000 64x64 RGB frames with 1,024-sa
 from __future__ import annotations
 
 import io
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -219,7 +220,9 @@ class IntrinsicRewardModule(TorchRLModule):
             data = getattr(e.rewards, "data", None)
             if isinstance(data, np.ndarray) and not data.flags.writeable:  # a view into Ray's object store
                 e.rewards.data = data.copy()
-            e.set_rewards(new_data=mixed[s:s + length].astype(np.float32), at_indices=slice(0, int(length)))
+            with warnings.catch_warnings():  # RLlib checks a numpy scalar against the reward Box space
+                warnings.filterwarnings("ignore", message=".*Casting input x to numpy array")
+                e.set_rewards(new_data=mixed[s:s + length].astype(np.float32), at_indices=slice(0, int(length)))
         if train:
             self.num_transitions += n
             self._since_sync += n
