@@ -31,6 +31,7 @@ each run's ``progress.csv``, ``summary.json`` and ``curves.png``).
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import pickle
@@ -61,20 +62,27 @@ def learning(args: argparse.Namespace) -> None:
 
     out = RESULTS / "rllib_learning"
     out.mkdir(parents=True, exist_ok=True)
-    runs: dict[str, list[list[dict[str, float]]]] = {"sb3": [], "rllib": []}
-    summary: dict[str, Any] = {"env": args.env, "reward": args.reward, "steps": args.steps, "n_envs": args.n_envs,
-                               "n_steps": args.n_steps, "seeds": args.seeds, "runs": []}
-    for seed in (int(x) for x in args.seeds.split(",")):
+    for seed in (int(x) for x in args.seeds.split(",") if x):
         for backend in ("sb3", "rllib"):
             with tempfile.TemporaryDirectory() as tmp:
                 config = ExploreConfig(env=args.env, reward=args.reward, steps=args.steps, n_envs=args.n_envs,
                                        n_steps=args.n_steps, backend=backend, num_env_runners=1, seed=seed,
                                        out=tmp, progress=False, verbose=0)
-                rows = run_explore(config).rows
+                run_explore(config)
                 shutil.copy(Path(tmp) / "progress.csv", out / f"{backend}_s{seed}.csv")
+            print(f"{backend} seed {seed} done", flush=True)
+    # the summary and the figure cover every seed run so far (runs of other seeds may be added later)
+    runs: dict[str, list[list[dict[str, float]]]] = {"sb3": [], "rllib": []}
+    summary: dict[str, Any] = {"env": args.env, "reward": args.reward, "steps": args.steps, "n_envs": args.n_envs,
+                               "n_steps": args.n_steps, "runs": []}
+    for backend in runs:
+        for path in sorted(out.glob(f"{backend}_s*.csv")):
+            with path.open(newline="") as fh:
+                rows = [{k: float(v) if v != "" else float("nan") for k, v in r.items()} for r in csv.DictReader(fh)]
             runs[backend].append(rows)
             tail = rows[-max(1, len(rows) // 4):]
-            entry = {"backend": backend, "seed": seed, "wall_s": rows[-1]["time_s"], "steps": rows[-1]["timesteps"]}
+            entry = {"backend": backend, "seed": int(path.stem.rsplit("_s", 1)[1]), "wall_s": rows[-1]["time_s"],
+                     "steps": rows[-1]["timesteps"]}
             for key in ("semi/alignment_accuracy", "semi/alignment_chance", "extrinsic_return"):
                 vals = [r[key] for r in tail if key in r and r[key] == r[key]]
                 entry[f"last_quarter/{key}"] = float(sum(vals) / len(vals)) if vals else None
@@ -92,7 +100,7 @@ def learning(args: argparse.Namespace) -> None:
     axes[0].set_ylabel("SEMI alignment accuracy")
     axes[1].set_ylabel("extrinsic return")
     axes[1].set_xlabel("environment steps")
-    axes[0].set_title(f"{args.env} - {args.reward}: SB3 vs RLlib backend ({args.seeds} seeds)")
+    axes[0].set_title(f"{args.env} - {args.reward}: SB3 vs RLlib backend ({len(runs['sb3'])} seeds)")
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend()
@@ -206,7 +214,7 @@ def main() -> None:
     p.add_argument("--out", default=str(RESULTS / "rllib_scaling.json"))
     p.add_argument("--learning", action="store_true", help="compare what the backends learn instead")
     p.add_argument("--steps", type=int, default=16384, help="--learning: env steps per run")
-    p.add_argument("--seeds", default="0,1", help="--learning: seeds, comma-separated")
+    p.add_argument("--seeds", default="0,1", help="--learning: seeds, comma-separated ('': only summarise the runs kept)")
     args = p.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     if args.learning:
