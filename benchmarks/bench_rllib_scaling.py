@@ -139,7 +139,7 @@ def sampling_rate(args: argparse.Namespace, runners: int, rounds: int = 3) -> fl
     from ray.tune.registry import register_env
 
     from semi_gym.explore import ExploreConfig
-    from semi_gym.rllib_backend import ENV_NAME, _probe_env, build_algorithm_config, make_env
+    from semi_gym.rllib_backend import ENV_NAME, build_algorithm_config, make_env, probe_env
 
     config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
                            backend="rllib", num_env_runners=runners,
@@ -148,7 +148,7 @@ def sampling_rate(args: argparse.Namespace, runners: int, rounds: int = 3) -> fl
              configure_logging=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1",
                                                                 "MUJOCO_GL": os.environ["MUJOCO_GL"]}})
     register_env(ENV_NAME, make_env)
-    algo = build_algorithm_config(config, *_probe_env(config)).build_algo()
+    algo = build_algorithm_config(config, *probe_env(config)).build_algo()
     group = algo.env_runner_group
     local = runners == 0
 
@@ -174,17 +174,17 @@ def network_sizes(args: argparse.Namespace) -> dict[str, float]:
     from semi_gym.explore import ExploreConfig
     from semi_gym.rllib_backend import (
         ENV_NAME,
-        _probe_env,
         build_algorithm_config,
         local_reward_module,
         make_env,
+        probe_env,
     )
 
     config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
                            backend="rllib", num_env_runners=0, seed=args.seed)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
     register_env(ENV_NAME, make_env)
-    algo = build_algorithm_config(config, *_probe_env(config)).build_algo()
+    algo = build_algorithm_config(config, *probe_env(config)).build_algo()
     try:
         algo.train()
         episodes = algo.env_runner.sample(num_timesteps=args.n_envs * args.n_steps, force_reset=True)

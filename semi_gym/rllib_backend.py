@@ -51,7 +51,7 @@ from semi_gym.explore import (
 )
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
-           "local_reward_module", "runner_layout", "run_rllib"]
+           "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
 
 #: the name under which :func:`make_env` is registered with ``ray.tune.registry.register_env``
 ENV_NAME = "semi_gym_env"
@@ -132,7 +132,7 @@ def _pop_stats(env_runner: Any) -> list[dict[str, Any]]:
     return stats
 
 
-def _probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space, dict[str, Any]]:
+def probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space, dict[str, Any]]:
     """Build one env in the driver: a bad id or option fails here with the SB3 backend's message."""
     _register_ids(config.env)
     if ":" not in config.env and config.env not in gym.registry:
@@ -262,7 +262,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
         raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes.")
     torch.set_num_threads(config.threads)
     echo = _echo(config)
-    obs_space, act_space, meta = _probe_env(config)
+    obs_space, act_space, meta = probe_env(config)
     runners, per_runner, rollout = runner_layout(config)
     algo_config = build_algorithm_config(config, obs_space, act_space, meta)
 

@@ -27,10 +27,10 @@ from semi_gym.explore import ExploreConfig, main, run_explore  # noqa: E402
 from semi_gym.rllib_backend import (  # noqa: E402
     ENV_NAME,
     PerEnvSeed,
-    _probe_env,
     build_algorithm_config,
     local_reward_module,
     make_env,
+    probe_env,
 )
 
 SMALL_REWARD = {"batch_size": 32, "learning_starts": 32, "train_freq": 32}
@@ -70,7 +70,7 @@ def _ids():
 @pytest.mark.parametrize("env_id", list(_ids()))
 def test_every_semi_id_samples_on_an_env_runner(env_id):
     config = _small(env_id, num_env_runners=0)
-    obs_space, act_space, meta = _probe_env(config)
+    obs_space, act_space, meta = probe_env(config)
     algo_config = build_algorithm_config(config, obs_space, act_space, meta).env_runners(num_envs_per_env_runner=2)
     runner = SingleAgentEnvRunner(config=algo_config, worker_index=1)
     try:
@@ -130,7 +130,7 @@ def test_cli_flags_reach_the_backend(tmp_path):
 
 def test_checkpoint_restores_the_reward_model(tmp_path):
     config = _small("SEMI/Paddle-AV-v0", num_env_runners=0, n_steps=32)
-    algo = build_algorithm_config(config, *_probe_env(config)).build_algo()
+    algo = build_algorithm_config(config, *probe_env(config)).build_algo()
     try:
         algo.train()
         algo.save_to_path(str(tmp_path / "ckpt"))
