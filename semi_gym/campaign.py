@@ -233,9 +233,42 @@ def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
     return failed
 
 
+def _claim(out: Path) -> bool:
+    """Take ``<run>/run.lock`` for this process; ``False`` while another live process holds it."""
+    path = out / "run.lock"
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                holder = int(path.read_text().strip() or 0)
+                os.kill(holder, 0)  # raises when that process is gone
+                return False
+            except (ValueError, ProcessLookupError, FileNotFoundError):
+                path.unlink(missing_ok=True)  # a stale lock of a killed campaign
+                continue
+            except PermissionError:
+                return False
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        return True
+    return False
+
+
 def _run_child(run: Run, echo: Any, lock: threading.Lock) -> bool:
     out = Path(run.config.out or "")
     out.mkdir(parents=True, exist_ok=True)
+    if not _claim(out):
+        with lock:
+            echo(f"[{run.run_id}] skipped: another campaign process is running it ({out / 'run.lock'})")
+        return True
+    try:
+        return _run_claimed(run, out, echo, lock)
+    finally:
+        (out / "run.lock").unlink(missing_ok=True)
+
+
+def _run_claimed(run: Run, out: Path, echo: Any, lock: threading.Lock) -> bool:
     spec = out / "run.json"
     spec.write_text(json.dumps(dataclasses.asdict(run.config), indent=2) + "\n")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",

@@ -239,3 +239,22 @@ def test_quick_table1_campaign_produces_its_table(tmp_path: Path) -> None:
     report = (tmp_path / "report.md").read_text()
     for reward in ("random", "none", "icm", "disagreement", "rnd", "semi-p", "semi-pa", "icm+semi-pa", "disagreement+semi-pa"):
         assert f"| {reward} | 1 |" in report
+
+
+def test_a_run_held_by_another_live_campaign_process_is_skipped_and_a_stale_lock_taken_over(tmp_path: Path, capsys) -> None:
+    path = _write(tmp_path, CAMPAIGN)
+    out = tmp_path / "out"
+    campaign = load_campaign(path, out, quick=True)
+    held = Path(campaign.runs[0].config.out)
+    held.mkdir(parents=True)
+    (held / "run.lock").write_text(str(os.getpid()))  # this test process is alive
+    stale = Path(campaign.runs[1].config.out)
+    stale.mkdir(parents=True)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (stale / "run.lock").write_text(str(dead.pid))
+    assert main([str(path), "--quick", "--out", str(out), "--only", "intrinsic"]) == 0
+    text = capsys.readouterr().out
+    assert "skipped: another campaign process is running it" in text
+    assert not (held / "result.json").exists() and (stale / "result.json").exists()
+    assert not (stale / "run.lock").exists()
