@@ -1,9 +1,9 @@
-"""Procedurally generated audio-visual arcade games (pure numpy), registered as ``SEMI/<Name>-AV-v0``.
+"""Procedurally generated audio-visual arcade games (numpy and numba), registered as ``SEMI/<Name>-AV-v0``.
 
-Each game is one small module in :mod:`semi_envs.arcade.games` on the batch-native engine of
-:mod:`semi_envs.arcade.engine` (read its docstring for the API). Every id has a single-env entry
-point and a ``vector_entry_point`` (all envs stepped as arrays), so
-``gymnasium.make_vec(id, num_envs=64)`` gives the fast batched version.
+Each game is one small module in :mod:`semi_envs.arcade.games` on the engine of
+:mod:`semi_envs.arcade.engine` (read its docstring, and ``docs/writing-a-game.md``): its rules are
+compiled once and serve both the single-env entry point and the ``vector_entry_point`` (all envs
+in one compiled call), so ``gymnasium.make_vec(id, num_envs=64)`` gives the fast batched version.
 
 Example:
     >>> import gymnasium as gym

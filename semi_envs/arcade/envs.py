@@ -91,7 +91,7 @@ def _sound_rng(rng: np.random.Generator) -> np.random.Generator:
 
 
 class ArcadeEnv(gym.Env):
-    """Single-env adapter (``B = 1``) over a batch-native :class:`ArcadeGame`; subclass per game.
+    """Single-env adapter: an :class:`ArcadeGame` of one env (``B = 1``); subclass per game.
 
     Subclasses set :attr:`game_class` and document the spaces in their docstring.
 

@@ -62,47 +62,43 @@ REPAINT, NEW_WAVE = 1, 2
 # ---------------------------------------------------------------------- the rules (compiled)
 @njit(cache=True)
 def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
-    """Advance every active env one step."""
-    for i in range(actions.shape[0]):
-        if e.active[i]:
-            _update(i, actions[i], e, s)
-
-
-@njit(cache=True)
-def _update(i, action, e, s):  # noqa: ANN001, ANN201
     """Cannon, shot, march, bombs, bonus ship; a cleared formation asks for a new wave."""
-    px = min(max(s.px[i] + MOVE[action] * s.pspeed[i], 1.0), PX_MAX)
-    s.px[i] = px
-    # Fire: one shot in flight at a time.
-    if FIRE[action] and not s.shot_on[i]:
-        s.shot_on[i] = True
-        s.shot_y[i] = PLAYER_Y
-        s.shot_x[i] = int(px) + PLAYER_W // 2
-        emit(e, i, SHOOT_E)
-    if s.shot_on[i]:
-        _move_shot(i, e, s)
-    # March: one step every `period` steps; the period shrinks with the invaders left.
-    s.timer[i] -= 1
-    if s.timer[i] <= 0 and e.lives[i] > 0:  # a lost game's formation stands still
-        _march(i, e, s)
-    u0, u1, u2 = rand(e, i), rand(e, i), rand(e, i)
-    if u0 < s.bomb_rate[i]:  # (0 without the bombs option)
-        _drop_bomb(i, u1, s)
-    if s.bomb_on[i].any():
-        _move_bombs(i, e, s)
-    appear = not s.ufo_on[i] and u2 < s.ufo_rate[i]
-    if appear or s.ufo_on[i]:
-        if appear:
-            right = rand(e, i) < 0.5
-            s.ufo_dir[i] = 1 if right else -1
-            s.ufo_x[i] = 0 if right else W - 6
-        s.ufo_x[i] += s.ufo_dir[i]
-        s.ufo_on[i] = 0 <= s.ufo_x[i] <= W - 6
-        if s.ufo_on[i]:
-            emit(e, i, UFO_E)
-    if s.n_alive[i] == 0:
-        e.request[i] |= NEW_WAVE
-        emit(e, i, WAVE_E)
+    for i in range(actions.shape[0]):
+        if not e.active[i]:  # about to be reset
+            continue
+        action = actions[i]
+        px = min(max(s.px[i] + MOVE[action] * s.pspeed[i], 1.0), PX_MAX)
+        s.px[i] = px
+        # Fire: one shot in flight at a time.
+        if FIRE[action] and not s.shot_on[i]:
+            s.shot_on[i] = True
+            s.shot_y[i] = PLAYER_Y
+            s.shot_x[i] = int(px) + PLAYER_W // 2
+            emit(e, i, SHOOT_E)
+        if s.shot_on[i]:
+            _move_shot(i, e, s)
+        # March: one step every `period` steps; the period shrinks with the invaders left.
+        s.timer[i] -= 1
+        if s.timer[i] <= 0 and e.lives[i] > 0:  # a lost game's formation stands still
+            _march(i, e, s)
+        u0, u1, u2 = rand(e, i), rand(e, i), rand(e, i)
+        if u0 < s.bomb_rate[i]:  # (0 without the bombs option)
+            _drop_bomb(i, u1, s)
+        if s.bomb_on[i].any():
+            _move_bombs(i, e, s)
+        appear = not s.ufo_on[i] and u2 < s.ufo_rate[i]
+        if appear or s.ufo_on[i]:
+            if appear:
+                right = rand(e, i) < 0.5
+                s.ufo_dir[i] = 1 if right else -1
+                s.ufo_x[i] = 0 if right else W - 6
+            s.ufo_x[i] += s.ufo_dir[i]
+            s.ufo_on[i] = 0 <= s.ufo_x[i] <= W - 6
+            if s.ufo_on[i]:
+                emit(e, i, UFO_E)
+        if s.n_alive[i] == 0:
+            e.request[i] |= NEW_WAVE
+            emit(e, i, WAVE_E)
 
 
 @njit(cache=True)

@@ -76,76 +76,72 @@ _SHOT_X = np.round(lane_x(np.arange(N_LANES)[:, None], _ROWS[None, :])).astype(n
 # ---------------------------------------------------------------------- the rules (compiled)
 @njit(cache=True)
 def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
-    """Advance every active env one step."""
-    for i in range(actions.shape[0]):
-        if e.active[i]:
-            _update(i, actions[i], e, s)
-
-
-@njit(cache=True)
-def _update(i, action, e, s):  # noqa: ANN001, ANN201
     """Hop between beams (hum), fire, move enemies, resolve hits; sector end at the quota."""
-    # Hopping: a new hop only from rest; the hum sounds in every step the ship moves.
-    pos, target = s.pos[i], s.target[i]
-    if pos == target:
-        target = _HOP_TO[int(target), action]
-        s.target[i] = target
-    delta = target - pos
-    if delta != 0:
-        hop_v = s.hop_v[i]
-        if abs(delta) <= hop_v:
-            pos = target
-        else:
-            pos = pos + hop_v if delta > 0 else pos - hop_v
-        s.pos[i] = pos
-        emit(e, i, ENGINE_E)
-    ship_lane = int(np.rint(pos))
+    for i in range(actions.shape[0]):
+        if not e.active[i]:  # about to be reset
+            continue
+        action = actions[i]
+        # Hopping: a new hop only from rest; the hum sounds in every step the ship moves.
+        pos, target = s.pos[i], s.target[i]
+        if pos == target:
+            target = _HOP_TO[int(target), action]
+            s.target[i] = target
+        delta = target - pos
+        if delta != 0:
+            hop_v = s.hop_v[i]
+            if abs(delta) <= hop_v:
+                pos = target
+            else:
+                pos = pos + hop_v if delta > 0 else pos - hop_v
+            s.pos[i] = pos
+            emit(e, i, ENGINE_E)
+        ship_lane = int(np.rint(pos))
 
-    # Shot: one at a time, up the ship's beam.
-    flying = s.shot[i]
-    if action == FIRE and not flying:
-        s.shot_lane[i] = ship_lane
-        s.shot_y[i] = float(SHIP_Y - 2)
-        s.shot[i] = True
-        emit(e, i, SHOT_E)
-    old_shot_y = s.shot_y[i]
-    if flying:
-        s.shot_y[i] -= 3.0
-        s.shot[i] = s.shot_y[i] > HORIZON_Y
+        # Shot: one at a time, up the ship's beam.
+        flying = s.shot[i]
+        if action == FIRE and not flying:
+            s.shot_lane[i] = ship_lane
+            s.shot_y[i] = float(SHIP_Y - 2)
+            s.shot[i] = True
+            emit(e, i, SHOT_E)
+        old_shot_y = s.shot_y[i]
+        if flying:
+            s.shot_y[i] -= 3.0
+            s.shot[i] = s.shot_y[i] > HORIZON_Y
 
-    # Enemies come down, faster as they come near; past the ship they are gone, silently.
-    any_alive = False
-    for j in range(N_ENEMIES):
-        if s.alive[i, j]:
-            s.ey[i, j] = y = s.ey[i, j] + s.speed[i] * (0.6 + _ACCEL * (s.ey[i, j] - HORIZON_Y))
-            s.alive[i, j] = y < BOTTOM_Y
-            any_alive = True
-    if any_alive:
-        if s.shot[i]:
-            _shoot(i, old_shot_y, e, s)
+        # Enemies come down, faster as they come near; past the ship they are gone, silently.
+        any_alive = False
         for j in range(N_ENEMIES):
-            ey = s.ey[i, j]
-            if s.alive[i, j] and ey + 2 >= HIT_Y and s.lane[i, j] == ship_lane and ey <= SHIP_Y + 2:
-                e.lives[i] -= 1
-                s.alive[i] = False
-                s.shot[i] = False
-                emit(e, i, DEATH_E)
-                e.request[i] = REPAINT
-                break
+            if s.alive[i, j]:
+                s.ey[i, j] = y = s.ey[i, j] + s.speed[i] * (0.6 + _ACCEL * (s.ey[i, j] - HORIZON_Y))
+                s.alive[i, j] = y < BOTTOM_Y
+                any_alive = True
+        if any_alive:
+            if s.shot[i]:
+                _shoot(i, old_shot_y, e, s)
+            for j in range(N_ENEMIES):
+                ey = s.ey[i, j]
+                if s.alive[i, j] and ey + 2 >= HIT_Y and s.lane[i, j] == ship_lane and ey <= SHIP_Y + 2:
+                    e.lives[i] -= 1
+                    s.alive[i] = False
+                    s.shot[i] = False
+                    emit(e, i, DEATH_E)
+                    e.request[i] = REPAINT
+                    break
 
-    # Spawning into a free slot at the horizon when the spawn clock is due.
-    s.spawn_clock[i] -= 1.0
-    if s.spawn_clock[i] <= 0:
-        for j in range(N_ENEMIES):
-            if not s.alive[i, j]:  # the first free slot (every slot taken: the clock stays due)
-                u0, u1, u2 = rand(e, i), rand(e, i), rand(e, i)
-                s.lane[i, j] = int(u0 * N_LANES)
-                s.kind[i, j] = ROCK if u1 < s.p_rock[i] else SAUCER
-                s.ey[i, j] = float(HORIZON_Y)
-                s.alive[i, j] = True
-                # Next enemy after a uniform wait with mean 1 / (p_spawn * N_ENEMIES / 2) steps.
-                s.spawn_clock[i] = 1.0 + 4.0 * u2 / (s.p_spawn[i] * N_ENEMIES)
-                break
+        # Spawning into a free slot at the horizon when the spawn clock is due.
+        s.spawn_clock[i] -= 1.0
+        if s.spawn_clock[i] <= 0:
+            for j in range(N_ENEMIES):
+                if not s.alive[i, j]:  # the first free slot (every slot taken: the clock stays due)
+                    u0, u1, u2 = rand(e, i), rand(e, i), rand(e, i)
+                    s.lane[i, j] = int(u0 * N_LANES)
+                    s.kind[i, j] = ROCK if u1 < s.p_rock[i] else SAUCER
+                    s.ey[i, j] = float(HORIZON_Y)
+                    s.alive[i, j] = True
+                    # Next enemy after a uniform wait with mean 1 / (p_spawn * N_ENEMIES / 2) steps.
+                    s.spawn_clock[i] = 1.0 + 4.0 * u2 / (s.p_spawn[i] * N_ENEMIES)
+                    break
 
 
 @njit(cache=True)

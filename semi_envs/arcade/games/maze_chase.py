@@ -60,73 +60,69 @@ FRUIT_CELL, NEW_MAZE = 1, 2
 # ---------------------------------------------------------------------- the rules (compiled)
 @njit(cache=True)
 def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
-    """Advance every active env one step."""
-    for i in range(actions.shape[0]):
-        if e.active[i]:
-            _update(i, actions[i], e, s)
-
-
-@njit(cache=True)
-def _update(i, action, e, s):  # noqa: ANN001, ANN201
     """Player turn and move, pellets, chasers, collisions, fruit."""
-    G = s.cpos.shape[1]
-    # Player: turn as soon as the asked way is open, then move on if the way ahead is open.
-    old_pos = s.pos[i]
-    heading = s.turn_table[i, old_pos, s.dir[i], action]
-    pos = s.step_table[i, old_pos, heading]
-    s.dir[i] = heading
-    s.pos[i] = pos
+    for i in range(actions.shape[0]):
+        if not e.active[i]:  # about to be reset
+            continue
+        action = actions[i]
+        G = s.cpos.shape[1]
+        # Player: turn as soon as the asked way is open, then move on if the way ahead is open.
+        old_pos = s.pos[i]
+        heading = s.turn_table[i, old_pos, s.dir[i], action]
+        pos = s.step_table[i, old_pos, heading]
+        s.dir[i] = heading
+        s.pos[i] = pos
 
-    # Pellets.
-    kind = s.pellets[i, pos]
-    if kind and _eat(i, kind, pos, e, s):  # the maze is eaten: a new one after the step
-        for _ in range(6 * G):  # the step's draws, as in any other step
-            rand(e, i)
-        return
+        # Pellets.
+        kind = s.pellets[i, pos]
+        if kind and _eat(i, kind, pos, e, s):  # the maze is eaten: a new one after the step
+            for _ in range(6 * G):  # the step's draws, as in any other step
+                rand(e, i)
+            continue
 
-    # Chasers: greedy towards their target with probability greed, else a random open way.
-    u = np.empty(6 * G)
-    for k in range(6 * G):
-        u[k] = rand(e, i)  # u[g] greedy?, u[G + g] moves?, u[2 G + 4 g + d] way d's noise
-    ahead = AHEAD[pos, heading]
-    scared = s.fright[i] > 0
-    weight = -2 if scared else 2  # twice the distance, negated while frightened (run away)
-    meet = False
-    for g in range(G):
-        old_c = s.cpos[i, g]
-        if s.mode[i, g] == 0:  # chase the player, ambush ahead of it, or hold a corner
-            target = pos
-        elif s.mode[i, g] == 1:
-            target = ahead
-        else:
-            target = s.corner[i, g]
-        greedy = u[g] < s.greed[i, g]
-        # Distances differ by whole cells, so weight 2 makes a greedy chaser's choice the nearest way.
-        best, cd = 0.0, 0
-        for d in range(4):  # argmax: the first of the highest scores
-            dist2 = weight * MANHATTAN[s.step_table[i, old_c, d], target] if greedy else 0
-            score = u[2 * G + 4 * g + d] - dist2 + s.exit_penalty[i, old_c, s.cdir[i, g], d]
-            if d == 0 or score > best:
-                best, cd = score, d
-        s.release[i, g] -= 1
-        speed = 0.5 * s.cspeed[i, g] if scared else s.cspeed[i, g]
-        if u[G + g] < speed and s.release[i, g] <= 0:
-            s.cdir[i, g] = cd
-            s.cpos[i, g] = s.step_table[i, old_c, cd]
-        # Collisions: same cell, or player and chaser swapped cells.
-        c = s.cpos[i, g]
-        if c == pos or (c == old_pos and old_c == pos):
-            meet = True
-            s.met[i, g] = True
-    if meet:
-        _meet(i, scared, e, s)
-    if scared:
-        s.fright[i] -= 1
+        # Chasers: greedy towards their target with probability greed, else a random open way.
+        u = np.empty(6 * G)
+        for k in range(6 * G):
+            u[k] = rand(e, i)  # u[g] greedy?, u[G + g] moves?, u[2 G + 4 g + d] way d's noise
+        ahead = AHEAD[pos, heading]
+        scared = s.fright[i] > 0
+        weight = -2 if scared else 2  # twice the distance, negated while frightened (run away)
+        meet = False
+        for g in range(G):
+            old_c = s.cpos[i, g]
+            if s.mode[i, g] == 0:  # chase the player, ambush ahead of it, or hold a corner
+                target = pos
+            elif s.mode[i, g] == 1:
+                target = ahead
+            else:
+                target = s.corner[i, g]
+            greedy = u[g] < s.greed[i, g]
+            # Distances differ by whole cells, so weight 2 makes a greedy chaser's choice the nearest way.
+            best, cd = 0.0, 0
+            for d in range(4):  # argmax: the first of the highest scores
+                dist2 = weight * MANHATTAN[s.step_table[i, old_c, d], target] if greedy else 0
+                score = u[2 * G + 4 * g + d] - dist2 + s.exit_penalty[i, old_c, s.cdir[i, g], d]
+                if d == 0 or score > best:
+                    best, cd = score, d
+            s.release[i, g] -= 1
+            speed = 0.5 * s.cspeed[i, g] if scared else s.cspeed[i, g]
+            if u[G + g] < speed and s.release[i, g] <= 0:
+                s.cdir[i, g] = cd
+                s.cpos[i, g] = s.step_table[i, old_c, cd]
+            # Collisions: same cell, or player and chaser swapped cells.
+            c = s.cpos[i, g]
+            if c == pos or (c == old_pos and old_c == pos):
+                meet = True
+                s.met[i, g] = True
+        if meet:
+            _meet(i, scared, e, s)
+        if scared:
+            s.fright[i] -= 1
 
-    # Fruit.
-    if s.fruit_t[i] > 0:
-        s.fruit_t[i] -= 1
-        eat_fruit(i, e, s)
+        # Fruit.
+        if s.fruit_t[i] > 0:
+            s.fruit_t[i] -= 1
+            eat_fruit(i, e, s)
 
 
 @njit(cache=True)

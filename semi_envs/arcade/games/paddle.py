@@ -4,7 +4,7 @@ This is the paper's "trivial multisensory association" failure mode: the ball to
 brick or the paddle all make the same click (one per step, however many contacts), so audio carries
 almost no information beyond "the ball touched something". Losing a ball is silent.
 
-It is also the engine's template game: short, batch-native, every hook used once.
+It is also the engine's template game: short, every hook used once (see ``docs/writing-a-game.md``).
 
 Example:
     >>> import gymnasium as gym
@@ -46,14 +46,6 @@ NEW_WALL = 1  # the kernel's request: a cleared wall needs new bricks (drawn in 
 
 # ---------------------------------------------------------------------- the rules (compiled)
 @njit(cache=True)
-def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
-    """Advance every active env one step."""
-    for i in range(actions.shape[0]):
-        if e.active[i]:
-            _update(i, actions[i], e, s)
-
-
-@njit(cache=True)
 def _serve(i, s):  # noqa: ANN001, ANN201
     """The ball waits on the paddle's centre."""
     s.ball[i, 0] = PADDLE_Y - 2
@@ -61,65 +53,69 @@ def _serve(i, s):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def _update(i, action, e, s):  # noqa: ANN001, ANN201
+def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
     """Move the paddle, serve or move the ball, resolve contacts (each a click)."""
-    paddle_w = s.paddle_w[i]
-    paddle_x = min(max(s.paddle_x[i] + MOVE[action] * s.paddle_v[i], LEFT_X), RIGHT_X - paddle_w)
-    s.paddle_x[i] = paddle_x
-    if not s.in_play[i]:
-        s.wait[i] += 1
-        _serve(i, s)
-        if action == FIRE or s.wait[i] >= SERVE_WAIT:  # launch
-            u = rand(e, i)
-            speed = s.speed[i]
-            vx = speed * (0.35 + 0.4 * u) * (-1.0 if u < 0.5 else 1.0)
-            s.vel[i, 0] = -math.sqrt(speed * speed - vx * vx)
-            s.vel[i, 1] = vx
-            s.in_play[i] = True
-            s.wait[i] = 0
-    old_y = s.ball[i, 0]
-    vy, vx = s.vel[i, 0], s.vel[i, 1]
-    y, x = old_y + vy, s.ball[i, 1] + vx
-
-    # Walls: reflect position and velocity.
-    hit_x = x < LEFT_X or x > RIGHT_X - 2
-    hit_t = y < TOP_Y
-    if hit_x or hit_t:
-        x = 2 * LEFT_X - x if x < LEFT_X else 2 * (RIGHT_X - 2) - x if x > RIGHT_X - 2 else x
-        if hit_x:
-            vx = -vx
-        if hit_t:
-            y = 2 * TOP_Y - y
-            vy = -vy
-        emit(e, i, WALL_E)
-    s.ball[i, 0], s.ball[i, 1] = y, x
-    s.vel[i, 0], s.vel[i, 1] = vy, vx
-
-    # Bricks: the cell under the ball's centre.
-    if y < BRICK_TOP + BRICK_ROWS * CELL_H:
-        r = int((y + 1 - BRICK_TOP) // CELL_H)
-        c = int((x + 1 - LEFT_X) // CELL_W)
-        if 0 <= r < BRICK_ROWS and 0 <= c < BRICK_COLS and s.bricks[i, r, c]:
-            _break(i, r, c, old_y, e, s)
-            y, vy = s.ball[i, 0], s.vel[i, 0]  # bounced back, or a new wall served
-
-    # Paddle: crossing its top edge within its span; below it, a miss.
-    if y + 2 >= PADDLE_Y and vy > 0:
-        centre = x + 1
-        if old_y + 2 <= PADDLE_Y and paddle_x - 1 <= centre <= paddle_x + paddle_w + 1:
-            speed = s.speed[i]
-            offset = min(max((centre - paddle_x - paddle_w / 2) / (paddle_w / 2 + 1), -1.0), 1.0)
-            new_vx = speed * 0.8 * offset
-            s.vel[i, 0] = -math.sqrt(speed * speed - new_vx * new_vx)
-            s.vel[i, 1] = new_vx
-            s.ball[i, 0] = y = PADDLE_Y - 2
-            emit(e, i, PADDLE_E)
-        if y > 63:  # the ball leaves the bottom (silent)
-            e.lives[i] -= 1
-            s.in_play[i] = False
-            s.vel[i, 0] = s.vel[i, 1] = 0.0
-            emit(e, i, MISS_E)
+    for i in range(actions.shape[0]):
+        if not e.active[i]:  # about to be reset
+            continue
+        action = actions[i]
+        paddle_w = s.paddle_w[i]
+        paddle_x = min(max(s.paddle_x[i] + MOVE[action] * s.paddle_v[i], LEFT_X), RIGHT_X - paddle_w)
+        s.paddle_x[i] = paddle_x
+        if not s.in_play[i]:
+            s.wait[i] += 1
             _serve(i, s)
+            if action == FIRE or s.wait[i] >= SERVE_WAIT:  # launch
+                u = rand(e, i)
+                speed = s.speed[i]
+                vx = speed * (0.35 + 0.4 * u) * (-1.0 if u < 0.5 else 1.0)
+                s.vel[i, 0] = -math.sqrt(speed * speed - vx * vx)
+                s.vel[i, 1] = vx
+                s.in_play[i] = True
+                s.wait[i] = 0
+        old_y = s.ball[i, 0]
+        vy, vx = s.vel[i, 0], s.vel[i, 1]
+        y, x = old_y + vy, s.ball[i, 1] + vx
+
+        # Walls: reflect position and velocity.
+        hit_x = x < LEFT_X or x > RIGHT_X - 2
+        hit_t = y < TOP_Y
+        if hit_x or hit_t:
+            x = 2 * LEFT_X - x if x < LEFT_X else 2 * (RIGHT_X - 2) - x if x > RIGHT_X - 2 else x
+            if hit_x:
+                vx = -vx
+            if hit_t:
+                y = 2 * TOP_Y - y
+                vy = -vy
+            emit(e, i, WALL_E)
+        s.ball[i, 0], s.ball[i, 1] = y, x
+        s.vel[i, 0], s.vel[i, 1] = vy, vx
+
+        # Bricks: the cell under the ball's centre.
+        if y < BRICK_TOP + BRICK_ROWS * CELL_H:
+            r = int((y + 1 - BRICK_TOP) // CELL_H)
+            c = int((x + 1 - LEFT_X) // CELL_W)
+            if 0 <= r < BRICK_ROWS and 0 <= c < BRICK_COLS and s.bricks[i, r, c]:
+                _break(i, r, c, old_y, e, s)
+                y, vy = s.ball[i, 0], s.vel[i, 0]  # bounced back, or a new wall served
+
+        # Paddle: crossing its top edge within its span; below it, a miss.
+        if y + 2 >= PADDLE_Y and vy > 0:
+            centre = x + 1
+            if old_y + 2 <= PADDLE_Y and paddle_x - 1 <= centre <= paddle_x + paddle_w + 1:
+                speed = s.speed[i]
+                offset = min(max((centre - paddle_x - paddle_w / 2) / (paddle_w / 2 + 1), -1.0), 1.0)
+                new_vx = speed * 0.8 * offset
+                s.vel[i, 0] = -math.sqrt(speed * speed - new_vx * new_vx)
+                s.vel[i, 1] = new_vx
+                s.ball[i, 0] = y = PADDLE_Y - 2
+                emit(e, i, PADDLE_E)
+            if y > 63:  # the ball leaves the bottom (silent)
+                e.lives[i] -= 1
+                s.in_play[i] = False
+                s.vel[i, 0] = s.vel[i, 1] = 0.0
+                emit(e, i, MISS_E)
+                _serve(i, s)
 
 
 @njit(cache=True)

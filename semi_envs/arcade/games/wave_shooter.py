@@ -62,14 +62,6 @@ REPAINT = 1  # the kernel's request: a life lost or a building hit, repaint the 
 
 # ---------------------------------------------------------------------- the rules (compiled)
 @njit(cache=True)
-def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
-    """Advance every active env one step."""
-    for i in range(actions.shape[0]):
-        if e.active[i]:
-            _update(i, actions[i], e, s)
-
-
-@njit(cache=True)
 def spawn_wave(i, u, s):  # noqa: ANN001, ANN201
     """A new wave in env ``i`` from ``4 + N_ENEMIES`` uniforms ``u``: size, shape, direction, drop, places."""
     n = 3 + min(int(u[0] * (N_ENEMIES - 2)), N_ENEMIES - 3)
@@ -90,85 +82,89 @@ def spawn_wave(i, u, s):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def _update(i, action, e, s):  # noqa: ANN001, ANN201
+def update(actions, e, s):  # noqa: ANN001, ANN201  (numba-typed: see semi_envs.arcade.kernels)
     """Move cannon, shot, raiders and bombs; resolve hits; next wave when one is cleared."""
-    # Cannon and shot.
-    px = min(max(s.px[i] + MOVE[action] * s.player_v[i], X_MIN), X_MAX)
-    s.px[i] = px
-    flying = s.shot[i]
-    if FIRES[action] and not flying:
-        s.sx[i] = px + 2
-        s.sy[i] = float(PLAYER_Y - 3)
-        s.shot[i] = True
-        emit(e, i, SHOT_E)
-    old_sy = s.sy[i]
-    if flying:
-        s.sy[i] -= 4.0
-        s.shot[i] = s.sy[i] >= 0
+    for i in range(actions.shape[0]):
+        if not e.active[i]:  # about to be reset
+            continue
+        action = actions[i]
+        # Cannon and shot.
+        px = min(max(s.px[i] + MOVE[action] * s.player_v[i], X_MIN), X_MAX)
+        s.px[i] = px
+        flying = s.shot[i]
+        if FIRES[action] and not flying:
+            s.sx[i] = px + 2
+            s.sy[i] = float(PLAYER_Y - 3)
+            s.shot[i] = True
+            emit(e, i, SHOT_E)
+        old_sy = s.sy[i]
+        if flying:
+            s.sy[i] -= 4.0
+            s.shot[i] = s.sy[i] >= 0
 
-    # Raiders: come down into the band, drift, drop at each bounce.
-    entering = s.ey[i] < BAND_TOP  # (slots,), before this step's moves
-    vx = s.vx[i]
-    bounce = False
-    for j in range(N_ENEMIES):
-        if entering[j] and s.alive[i, j]:
-            s.ey[i, j] += 1.5
-        nx = s.ex[i, j] + vx
-        bounce = bounce or (s.alive[i, j] and (nx < X_MIN or nx > X_MAX))
-        s.ex[i, j] = min(max(nx, X_MIN), X_MAX)
-    if bounce:
-        s.vx[i] = -vx
+        # Raiders: come down into the band, drift, drop at each bounce.
+        entering = s.ey[i] < BAND_TOP  # (slots,), before this step's moves
+        vx = s.vx[i]
+        bounce = False
         for j in range(N_ENEMIES):
-            if not entering[j]:
-                s.ey[i, j] = min(s.ey[i, j] + s.drop[i], BAND_BOTTOM)
+            if entering[j] and s.alive[i, j]:
+                s.ey[i, j] += 1.5
+            nx = s.ex[i, j] + vx
+            bounce = bounce or (s.alive[i, j] and (nx < X_MIN or nx > X_MAX))
+            s.ex[i, j] = min(max(nx, X_MIN), X_MAX)
+        if bounce:
+            s.vx[i] = -vx
+            for j in range(N_ENEMIES):
+                if not entering[j]:
+                    s.ey[i, j] = min(s.ey[i, j] + s.drop[i], BAND_BOTTOM)
 
-    # Shot against raiders (swept over the rows the shot crossed this step): the first slot hit.
-    if s.shot[i]:
-        column, sy = math.floor(s.sx[i]), s.sy[i]
-        for j in range(N_ENEMIES):
-            ey = s.ey[i, j]
-            if s.alive[i, j] and 0 <= column - math.floor(s.ex[i, j]) <= 4 and ey + 2 >= sy and ey <= old_sy + 2:
-                s.alive[i, j] = False
-                s.shot[i] = False
-                e.score[i] += 10 * (1 + s.kind[i])
-                emit(e, i, HIT_E)
-                break
+        # Shot against raiders (swept over the rows the shot crossed this step): the first slot hit.
+        if s.shot[i]:
+            column, sy = math.floor(s.sx[i]), s.sy[i]
+            for j in range(N_ENEMIES):
+                ey = s.ey[i, j]
+                if s.alive[i, j] and 0 <= column - math.floor(s.ex[i, j]) <= 4 and ey + 2 >= sy and ey <= old_sy + 2:
+                    s.alive[i, j] = False
+                    s.shot[i] = False
+                    e.score[i] += 10 * (1 + s.kind[i])
+                    emit(e, i, HIT_E)
+                    break
 
-    # Bombs: dropped by settled raiders with a free bomb slot, when the clock is due (random
-    # numbers are drawn only then). A bomb dropped now moves from the next step.
-    falling = s.bomb[i].copy()
-    s.bomb_clock[i] -= 1.0
-    if s.bomb_clock[i] <= 0:
-        _drop_bomb(i, entering, e, s)
-    if falling.any():
-        hurt = False
-        pxi = math.floor(px)
-        for j in range(N_ENEMIES):
-            if falling[j]:
-                s.by[i, j] += s.bomb_v[i]
-        for j in range(N_ENEMIES):  # bomb against the cannon
-            y = s.by[i, j]
-            if s.bomb[i, j] and y + 1 >= PLAYER_Y and y <= PLAYER_Y + 2 and pxi <= s.bx[i, j] <= pxi + 4:
-                hurt = True
-                e.lives[i] -= 1
-                s.bomb[i] = False  # a destroyed cannon clears the sky of bombs
-                emit(e, i, DEATH_E)
-                break
-        landed = s.bomb[i] & (s.by[i] + 1 >= GROUND_Y)  # bombs reaching the buildings or the ground
-        if landed.any():
-            hurt = _land(i, landed, e, s) or hurt
-        if hurt:
-            e.request[i] = REPAINT
+        # Bombs: dropped by settled raiders with a free bomb slot, when the clock is due (random
+        # numbers are drawn only then). A bomb dropped now moves from the next step.
+        falling = s.bomb[i].copy()
+        s.bomb_clock[i] -= 1.0
+        if s.bomb_clock[i] <= 0:
+            _drop_bomb(i, entering, e, s)
+        if falling.any():
+            hurt = False
+            pxi = math.floor(px)
+            for j in range(N_ENEMIES):
+                if falling[j]:
+                    s.by[i, j] += s.bomb_v[i]
+            for j in range(N_ENEMIES):  # bomb against the cannon
+                y = s.by[i, j]
+                if s.bomb[i, j] and y + 1 >= PLAYER_Y and y <= PLAYER_Y + 2 and pxi <= s.bx[i, j] <= pxi + 4:
+                    hurt = True
+                    e.lives[i] -= 1
+                    s.bomb[i] = False  # a destroyed cannon clears the sky of bombs
+                    emit(e, i, DEATH_E)
+                    break
+            landed = s.bomb[i] & (s.by[i] + 1 >= GROUND_Y)  # bombs reaching the buildings or the ground
+            if landed.any():
+                hurt = _land(i, landed, e, s) or hurt
+            if hurt:
+                e.request[i] = REPAINT
 
-    # Wave cleared (and the game not over): a bonus per standing storey, then the next wave.
-    if not s.alive[i].any() and not e.terminated[i]:
-        e.score[i] += 5 * s.hp[i].sum()
-        s.wave[i] += 1
-        u = np.empty(4 + N_ENEMIES)
-        for k in range(u.size):
-            u[k] = rand(e, i)
-        spawn_wave(i, u, s)
-        emit(e, i, WAVE_E)
+        # Wave cleared (and the game not over): a bonus per standing storey, then the next wave.
+        if not s.alive[i].any() and not e.terminated[i]:
+            e.score[i] += 5 * s.hp[i].sum()
+            s.wave[i] += 1
+            u = np.empty(4 + N_ENEMIES)
+            for k in range(u.size):
+                u[k] = rand(e, i)
+            spawn_wave(i, u, s)
+            emit(e, i, WAVE_E)
 
 
 @njit(cache=True)
