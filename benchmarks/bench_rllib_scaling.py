@@ -64,6 +64,8 @@ def learning(args: argparse.Namespace) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for seed in (int(x) for x in args.seeds.split(",") if x):
         for backend in ("sb3", "rllib"):
+            if (out / f"{backend}_s{seed}.csv").exists():  # kept from an earlier invocation
+                continue
             with tempfile.TemporaryDirectory() as tmp:
                 config = ExploreConfig(env=args.env, reward=args.reward, steps=args.steps, n_envs=args.n_envs,
                                        n_steps=args.n_steps, backend=backend, num_env_runners=1, seed=seed,
@@ -139,14 +141,18 @@ def sampling_rate(args: argparse.Namespace, runners: int, rounds: int = 3) -> fl
     from ray.tune.registry import register_env
 
     from semi_gym.explore import ExploreConfig
-    from semi_gym.rllib_backend import ENV_NAME, build_algorithm_config, make_env, probe_env
+    from semi_gym.rllib_backend import (
+        ENV_NAME,
+        build_algorithm_config,
+        init_local_ray,
+        make_env,
+        probe_env,
+    )
 
     config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
                            backend="rllib", num_env_runners=runners,
                            num_envs_per_runner=max(1, args.n_envs // max(1, runners)), seed=args.seed)
-    ray.init(num_cpus=max(os.cpu_count() or 1, runners + 1), include_dashboard=False, log_to_driver=False,
-             configure_logging=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1",
-                                                                "MUJOCO_GL": os.environ["MUJOCO_GL"]}})
+    init_local_ray(runners)
     register_env(ENV_NAME, make_env)
     algo = build_algorithm_config(config, *probe_env(config)).build_algo()
     group = algo.env_runner_group
@@ -175,6 +181,7 @@ def network_sizes(args: argparse.Namespace) -> dict[str, float]:
     from semi_gym.rllib_backend import (
         ENV_NAME,
         build_algorithm_config,
+        init_local_ray,
         local_reward_module,
         make_env,
         probe_env,
@@ -182,7 +189,7 @@ def network_sizes(args: argparse.Namespace) -> dict[str, float]:
 
     config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
                            backend="rllib", num_env_runners=0, seed=args.seed)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    init_local_ray(0)
     register_env(ENV_NAME, make_env)
     algo = build_algorithm_config(config, *probe_env(config)).build_algo()
     try:

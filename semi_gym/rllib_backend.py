@@ -51,7 +51,7 @@ from semi_gym.explore import (
 )
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
-           "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
+           "init_local_ray", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
 
 #: the name under which :func:`make_env` is registered with ``ray.tune.registry.register_env``
 ENV_NAME = "semi_gym_env"
@@ -154,6 +154,22 @@ def probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space,
             "modalities (e.g. image and audio). Fix: pass --env with a SEMI/ id (e.g. SEMI/Paddle-AV-v0)."
         )
     return obs_space, act_space, meta
+
+
+def init_local_ray(num_env_runners: int, num_cpus: int | None = None) -> None:
+    """Start a local Ray instance for a run: one logical CPU per env runner plus the driver (at least
+    the machine's cores), one thread per worker, headless MuJoCo, and workers at the driver's priority.
+
+    Ray starts its workers at niceness 15; the env runners step the envs, and on a machine shared
+    with other jobs a niced runner gets almost no CPU (measured: 10 env steps/s instead of 46 on
+    Fetch), so ``RAY_worker_niceness`` is set to 0 unless already set.
+    """
+    import ray
+
+    os.environ.setdefault("RAY_worker_niceness", "0")
+    ray.init(num_cpus=num_cpus or max(os.cpu_count() or 1, num_env_runners + 1), include_dashboard=False,
+             log_to_driver=False, configure_logging=False,
+             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
 
 
 def runner_layout(config: ExploreConfig) -> tuple[int, int, int]:
@@ -268,9 +284,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
 
     started = not ray.is_initialized()
     if started:
-        ray.init(num_cpus=max(os.cpu_count() or 1, runners + 1), include_dashboard=False, log_to_driver=False,
-                 configure_logging=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL":
-                                                                    os.environ.get("MUJOCO_GL", "egl")}})
+        init_local_ray(runners)
     register_env(ENV_NAME, make_env)
     out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)

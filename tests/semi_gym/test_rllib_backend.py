@@ -28,6 +28,7 @@ from semi_gym.rllib_backend import (  # noqa: E402
     ENV_NAME,
     PerEnvSeed,
     build_algorithm_config,
+    init_local_ray,
     local_reward_module,
     make_env,
     probe_env,
@@ -48,8 +49,7 @@ def _small(env: str, **kw) -> ExploreConfig:
 
 @pytest.fixture(scope="module", autouse=True)
 def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
-             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}})
+    init_local_ray(1, num_cpus=2)
     register_env(ENV_NAME, make_env)
     yield
     ray.shutdown()
