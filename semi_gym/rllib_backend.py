@@ -161,8 +161,9 @@ def init_local_ray(num_env_runners: int, num_cpus: int | None = None) -> None:
     the machine's cores), one thread per worker, headless MuJoCo, and workers at the driver's priority.
 
     Ray starts its workers at niceness 15; the env runners step the envs, and on a machine shared
-    with other jobs a niced runner gets almost no CPU (measured: 10 env steps/s instead of 46 on
-    Fetch), so ``RAY_worker_niceness`` is set to 0 unless already set.
+    with other jobs a niced runner gets little CPU (measured on Fetch at a load of 12 on 2 cores: one
+    niced runner sampled 10.6 steps/s while the same run's whole training loop averaged 22), so
+    ``RAY_worker_niceness`` is set to 0 unless already set.
     """
     import ray
 
