@@ -2,8 +2,9 @@
 
 The same job (PPO with an intrinsic reward, default ``SEMI/FetchPush-RGBD-v0`` with SEMI(PA)) is
 run with ``--backend sb3`` (``--n-envs`` envs in one process) and with ``--backend rllib`` at each
-``--runners`` count, the same total number of envs split over the runners, in one invocation so
-that machine load hits them alike. Reported per arm: env steps per second of the whole training
+``--runners`` count (the ``--n-envs`` envs split over the runners, or ``--envs-per-runner`` envs on
+each runner, so that more runners step more envs: the way to scale out), in one invocation so that
+machine load hits them alike. Reported per arm: env steps per second of the whole training
 loop (sampling, reward scoring and training, PPO updates), measured from the end of the first
 iteration to the end of the last (the first iteration holds start-up: Ray actors, env creation).
 
@@ -20,7 +21,9 @@ the last quarter of the iterations, and a figure of both curves.
 
 Usage (the RLlib arms need ``.venv-rllib``: ``SEMI_RLLIB=1 bash scripts/install.sh``)::
 
-    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py                 # Fetch, 5 iterations
+    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py --iterations 5  # 4 envs split over the runners
+    .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py --iterations 5 --envs-per-runner 4 \
+        --out benchmarks/results/rllib_scaling_4_per_runner.json
     .venv-rllib/bin/python benchmarks/bench_rllib_scaling.py --learning --env SEMI/Paddle-AV-v0 \
         --steps 16384 --seeds 0,1
 
@@ -112,11 +115,15 @@ def learning(args: argparse.Namespace) -> None:
     print(f"wrote {out}/")
 
 
+def _per_runner(args: argparse.Namespace, runners: int) -> int:
+    return args.envs_per_runner or max(1, args.n_envs // max(1, runners))
+
+
 def run_arm(args: argparse.Namespace, backend: str, runners: int) -> dict[str, Any]:
     from semi_gym.explore import ExploreConfig, run_explore
 
-    per_runner = max(1, args.n_envs // max(1, runners))
-    rollout = args.n_envs * args.n_steps
+    per_runner = _per_runner(args, runners)
+    rollout = (max(1, runners) * per_runner if backend == "rllib" else args.n_envs) * args.n_steps
     with tempfile.TemporaryDirectory() as out:
         config = ExploreConfig(env=args.env, reward=args.reward, steps=rollout * args.iterations, n_envs=args.n_envs,
                                n_steps=args.n_steps, backend=backend, num_env_runners=runners,
@@ -150,8 +157,8 @@ def sampling_rate(args: argparse.Namespace, runners: int, rounds: int = 3) -> fl
     )
 
     config = ExploreConfig(env=args.env, reward=args.reward, n_envs=args.n_envs, n_steps=args.n_steps,
-                           backend="rllib", num_env_runners=runners,
-                           num_envs_per_runner=max(1, args.n_envs // max(1, runners)), seed=args.seed)
+                           backend="rllib", num_env_runners=runners, num_envs_per_runner=_per_runner(args, runners),
+                           seed=args.seed)
     init_local_ray(runners)
     register_env(ENV_NAME, make_env)
     algo = build_algorithm_config(config, *probe_env(config)).build_algo()
@@ -211,7 +218,10 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--env", default="SEMI/FetchPush-RGBD-v0")
     p.add_argument("--reward", default="semi-pa")
-    p.add_argument("--n-envs", type=int, default=4, help="envs in all (SB3: one process; RLlib: split over runners)")
+    p.add_argument("--n-envs", type=int, default=4, help="SB3's envs (one process); RLlib: split over the runners "
+                   "unless --envs-per-runner")
+    p.add_argument("--envs-per-runner", type=int, default=None,
+                   help="RLlib: envs per env runner (more runners then step more envs in all)")
     p.add_argument("--n-steps", type=int, default=128)
     p.add_argument("--iterations", type=int, default=4)
     p.add_argument("--runners", default="1,2", help="RLlib env-runner counts, comma-separated")
