@@ -129,7 +129,7 @@ def test_bad_bombs_option():
 # the single game with env 0 of a two-env batched game after every step.
 
 
-def _twin_pair(seed, **kwargs):
+def _pair(seed, **kwargs):
     """A single game and a two-env batched game whose env 0 was reset like it (see the helpers)."""
     single, vec = single_and_batched(ENV_ID, seed, **kwargs)
     return single.game, vec.game
@@ -144,21 +144,21 @@ def _thin(game, keep):
     extents(0, game.s)
 
 
-def _step_both(twin, ref, action, where):
-    out = step_pair(twin, ref, action, where)
-    return twin.event_names(0), out[1]
+def _step_both(single, ref, action, where):
+    out = step_pair(single, ref, action, where)
+    return single.event_names(0), out[1]
 
 
 @settings(max_examples=4, deadline=None)
 @given(seed=st.integers(0, 2**31 - 2), bombs=st.booleans(), data=st.data())
 def test_single_matches_batched_with_and_without_bombs(seed, bombs, data):
-    twin, ref = _twin_pair(seed, bombs=bombs)
+    single, ref = _pair(seed, bombs=bombs)
     actions = data.draw(st.lists(st.sampled_from([0, 1, 2, 3, 4, 4, 5, 5]), min_size=300, max_size=300))
     seen, dropped = set(), False
     for t, a in enumerate(actions):
-        events, done = _step_both(twin, ref, a, f"seed={seed} bombs={bombs} step {t}")
+        events, done = _step_both(single, ref, a, f"seed={seed} bombs={bombs} step {t}")
         seen.update(events)
-        dropped = dropped or bool(twin.bomb_on.any())
+        dropped = dropped or bool(single.bomb_on.any())
         if done:
             break
     assert "march" in seen
@@ -166,31 +166,31 @@ def test_single_matches_batched_with_and_without_bombs(seed, bombs, data):
 
 
 def test_single_matches_batched_through_a_cleared_wave():
-    twin, ref = _twin_pair(5, bombs=False)
-    for game in (twin, ref):
+    single, ref = _pair(5, bombs=False)
+    for game in (single, ref):
         _thin(game, [0, -1])  # two invaders, the corners of the formation
     wave_at = None
     for t in range(400):
         target = int(ref.fx[0] + ref.left_off[0]) + 2  # aim at the leftmost living column
         cannon = int(ref.px[0]) + 2
         a = 1 if abs(cannon - target) <= 1 else (4 if cannon < target else 5)
-        events, _ = _step_both(twin, ref, a, f"step {t}")
+        events, _ = _step_both(single, ref, a, f"step {t}")
         if "wave" in events:
             wave_at = t
             break
     assert wave_at is not None, "aimed fire should clear a two-invader formation"
-    assert twin.n_alive[0] == twin.n_total[0] >= 15  # a new full formation
+    assert single.n_alive[0] == single.n_total[0] >= 15  # a new full formation
     for t in range(30):  # and the new wave plays alike
-        _step_both(twin, ref, [0, 1, 2, 3, 4, 5][t % 6], f"after the wave, step {t}")
+        _step_both(single, ref, [0, 1, 2, 3, 4, 5][t % 6], f"after the wave, step {t}")
 
 
 def test_single_matches_batched_through_an_invasion():
-    twin, ref = _twin_pair(3, bombs=False)
-    for game in (twin, ref):
+    single, ref = _pair(3, bombs=False)
+    for game in (single, ref):
         _thin(game, [-1])  # one invader left: the formation marches at full speed
     for t in range(2000):
-        events, done = _step_both(twin, ref, 0, f"step {t}")
+        events, done = _step_both(single, ref, 0, f"step {t}")
         if done:
             break
-    assert done and "death" in events and twin.lives[0] == 0
-    assert twin.fy[0] + twin.bottom_off[0] >= 47  # the formation reached the shields
+    assert done and "death" in events and single.lives[0] == 0
+    assert single.fy[0] + single.bottom_off[0] >= 47  # the formation reached the shields

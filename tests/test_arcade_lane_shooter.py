@@ -106,7 +106,7 @@ def test_vector_env_matches_single_envs_through_autoresets():
     assert_vector_matches_singles(ENV_ID, n_envs=3, steps=250)
 
 
-def _twin_pair(seed: int, **options):
+def _pair(seed: int, **options):
     """A single game and a two-env batched game whose env 0 was reset like it (see the helpers)."""
     single, vec = single_and_batched(ENV_ID, seed, **options)
     return (single, vec), single.game, vec.game
@@ -120,7 +120,7 @@ def _step_both_and_compare(tw, ref, action: int, seen: set[str], where: str) -> 
 
 def test_single_matches_batched_through_every_event_and_sector_ends():
     # Fire-heavy play with small sector quotas reaches every event, sector ends and speed-ups.
-    envs, tw, ref = _twin_pair(3, max_quota=8)
+    envs, tw, ref = _pair(3, max_quota=8)
     rng = np.random.default_rng(3)
     seen: set[str] = set()
     for t in range(750):
@@ -135,7 +135,7 @@ def test_single_matches_batched_through_every_event_and_sector_ends():
 def test_single_matches_batched_in_crowded_skies():
     # Rare states set up by hand: every slot taken when the spawn clock is due (no draw, the clock
     # stays due), two enemies in the shot's beam (the lower one is hit), rocks drawn over saucers.
-    envs, tw, ref = _twin_pair(11)
+    envs, tw, ref = _pair(11)
     for g in (tw, ref):
         g.pos[:] = g.target[:] = 2.0
         g.alive[:] = True
@@ -155,7 +155,7 @@ def test_single_matches_batched_in_crowded_skies():
 def test_draws_after_many_sectors_when_enemies_fall_far_past_the_bottom():
     # After many sectors' speed-ups an enemy leaves the screen many rows past the bottom in one
     # step; both draws must still work (they used to index a row table out of bounds) and agree.
-    envs, tw, ref = _twin_pair(2)
+    envs, tw, ref = _pair(2)
     for g in (tw, ref):
         g.speed[:] = 0.6 * 1.1**30
         g.alive[0] = [True, False, True, False, False, False]

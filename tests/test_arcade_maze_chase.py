@@ -210,14 +210,14 @@ def test_single_game_matches_a_batched_game_through_clears_fruit_and_deaths(n_ch
     seen: set[str] = set()
     for seed in range(3):
         single_env, vec = single_and_batched(ENV_ID, seed, n_chasers=n_chasers)
-        twin, ref = single_env.game, vec.game
-        _few_pellets_left(twin)
+        single, ref = single_env.game, vec.game
+        _few_pellets_left(single)
         _few_pellets_left(ref)
         rng = np.random.default_rng(seed)
         for t in range(300):
-            a = _towards_pellets(twin, rng)
-            r1 = step_pair(twin, ref, a, f"seed {seed} step {t} action {a}")
-            seen.update(twin.event_names(0))
+            a = _towards_pellets(single, rng)
+            r1 = step_pair(single, ref, a, f"seed {seed} step {t} action {a}")
+            seen.update(single.event_names(0))
             if r1[1] or r1[2]:
                 single_env.reset()
                 vec.reset()

@@ -165,12 +165,12 @@ def test_single_game_matches_a_batched_game_through_keys_doors_and_treasure(seed
     plays at random), so this walks the planner's route while a two-env batch takes the same actions.
     """
     env, vec = single_and_batched(ENV_ID, seed, max_keys=3)
-    twin, ref = env.game, vec.game
+    single, ref = env.game, vec.game
     seen: set[str] = set()
 
     def check_step(a: int) -> bool:
-        _, term, _ = step_pair(twin, ref, a, f"seed {seed}")
-        seen.update(twin.event_names(0))
+        _, term, _ = step_pair(single, ref, a, f"seed {seed}")
+        seen.update(single.event_names(0))
         return term
 
     assert _solve(env, check_step) == 1

@@ -108,13 +108,13 @@ def test_bad_options_raise():
 # cleared, last building down, cannon hit, bounce, due clock with nobody to drop) on purpose.
 
 
-def _twin_pair(seed: int = 5):
+def _pair(seed: int = 5):
     """A single game and a two-env batched game whose env 0 was reset like it (see the helpers)."""
     single, vec = single_and_batched(ENV_ID, seed)
     return single.game, vec.game
 
 
-def _assert_twin_step(tw, ref, action: int, where: str) -> list[str]:
+def _assert_step(tw, ref, action: int, where: str) -> list[str]:
     step_pair(tw, ref, action, where)
     return tw.event_names(0)
 
@@ -195,12 +195,12 @@ SCENARIOS = {
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_single_matches_batched_in_rare_branches(name):
     setup, must, must_not = SCENARIOS[name]
-    tw, ref = _twin_pair()
+    tw, ref = _pair()
     setup(tw)
     setup(ref)
     before = {"lives": int(tw.lives[0]), "hp": tw.hp[0].copy(), "ey": tw.ey[0].copy(), "stream": tw._rstate[0],
               "kind": int(tw.kind[0])}  # fmt: skip
-    events = set(_assert_twin_step(tw, ref, ws.NOOP, f"{name}, step 0"))
+    events = set(_assert_step(tw, ref, ws.NOOP, f"{name}, step 0"))
     assert must <= events and not must_not & events, (name, events)
     if setup is _last_raider_shot:
         assert tw.wave[0] == 1 and tw.alive[0].sum() >= 3
@@ -221,18 +221,18 @@ def test_single_matches_batched_in_rare_branches(name):
     else:
         assert tw.bomb_clock[0] == -0.5 and tw._rstate[0] == before["stream"]  # no number drawn
     for t in range(1, 40):  # ... and they stay in step afterwards
-        _assert_twin_step(tw, ref, (ws.FIRE, ws.RIGHT, ws.LEFTFIRE, ws.NOOP)[t % 4], f"{name}, step {t}")
+        _assert_step(tw, ref, (ws.FIRE, ws.RIGHT, ws.LEFTFIRE, ws.NOOP)[t % 4], f"{name}, step {t}")
         if tw.terminated[0] or tw.lives[0] <= 0:
             break
 
 
 def test_single_matches_batched_over_long_fire_heavy_play():
     """Fire-heavy play clears waves and loses lives: the single and the batched game agree all the way."""
-    tw, ref = _twin_pair(seed=1)
+    tw, ref = _pair(seed=1)
     rng = np.random.default_rng(1)
     seen: set[str] = set()
     for t in range(360):
         action = int(rng.choice([1, 4, 5, 2, 3, 0], p=[0.4, 0.2, 0.2, 0.08, 0.08, 0.04]))
-        seen.update(_assert_twin_step(tw, ref, action, f"step {t}"))
+        seen.update(_assert_step(tw, ref, action, f"step {t}"))
         assert not (tw.terminated[0] or tw.lives[0] <= 0), "the play should last the whole test"
     assert {"shot", "hit", "bomb", "damage", "destroyed", "wave"} <= seen, seen

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "writing-a-game.md"
+DOC = next(p for p in Path(__file__).resolve().parents if (p / "docs").is_dir()) / "docs" / "writing-a-game.md"
 
 
 @pytest.fixture(scope="module")

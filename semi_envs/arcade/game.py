@@ -1,6 +1,6 @@
 """The game base class of the arcade engine: state, reset, step, audio mixing and rendering.
 
-(About 480 lines: the one class every game subclasses, with its option checks; what it calls is in
+(About 500 lines: the one class every game subclasses, with its option checks; what it calls is in
 :mod:`semi_envs.arcade.kernels`, :mod:`semi_envs.arcade.audio` and :mod:`semi_envs.arcade.streams`.)
 See :mod:`semi_envs.arcade.engine` for the engine's behaviour and ``docs/writing-a-game.md`` for
 how to write a game.
@@ -253,7 +253,6 @@ class ArcadeGame:
         for field, (shape, dtype) in self._state_spec.items():  # a str in a shape names a game option
             setattr(self, field, self.zeros(*(int(self.opts[n]) if isinstance(n, str) else n for n in shape), dtype=dtype))
         self.allocate()
-        self.make_views()
         self._bind()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
@@ -306,13 +305,9 @@ class ArcadeGame:
         self.__dict__.update(state)
         self.packed = pack_rgb(self.palettes)
         self.bank = self._bank_eb.transpose(1, 0, 2)
-        self.make_views()
         self._bind()
 
     # ------------------------------------------------------------------ hooks for games
-    def make_views(self) -> None:
-        """Create the game's views of its own state arrays (override; called after unpickling too)."""
-
     def validate_options(self, opts: dict[str, Any]) -> None:
         """Check game options (override; raise ``ValueError`` naming the option and its valid range)."""
 
@@ -339,10 +334,6 @@ class ArcadeGame:
     def rgb(self, role: int) -> np.ndarray:
         """The ``(B, 3)`` uint8 colour of palette index ``role`` in every env (a view)."""
         return self.palettes[:, role]
-
-    def color(self, role: int) -> np.ndarray:
-        """The packed ``(B,)`` colour of palette index ``role`` (see ``raster.pack_rgb``)."""
-        return self.packed[:, role]
 
     def rand(self, k: int = 1, mask: np.ndarray | None = None) -> np.ndarray:
         """``(B, k)`` uniforms in [0, 1): the next numbers of each env's stream, in numpy.
