@@ -13,7 +13,12 @@ import pytest
 import torch
 from _semi_reward_envs import GridAV
 
-from semi_reward import IntrinsicReward, VectorIntrinsicRewardWrapper, make_reward
+from semi_reward import (
+    IntrinsicReward,
+    IntrinsicRewardWrapper,
+    VectorIntrinsicRewardWrapper,
+    make_reward,
+)
 
 SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm"]
 N_ENVS = 4
@@ -84,24 +89,44 @@ def test_wrapper_step_equals_score_then_observe(spec, schedule):
     assert bool(fused) == (schedule == "new" and bool(exact_terms))
 
 
-def test_one_validation_and_no_copy_per_step():
+def _wrapped(kind: str, reward: IntrinsicReward):
+    """``(wrapped env, step(): one env step, the wrapper's stored O_t)`` for each wrapper kind."""
+    if kind == "single":
+        env = IntrinsicRewardWrapper(GridAV(), reward)
+        env.reset(seed=0)
+        return lambda: env.step(0), lambda: env._last_obs
+    if kind == "vector":
+        envs = VectorIntrinsicRewardWrapper(gym.vector.SyncVectorEnv([GridAV] * N_ENVS), reward)
+        envs.reset(seed=0)
+        return lambda: envs.step(np.zeros(N_ENVS, dtype=np.int64)), lambda: envs._last_obs
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from semi_reward.sb3 import VecIntrinsicReward
+
+    venv = VecIntrinsicReward(DummyVecEnv([GridAV] * N_ENVS), reward)
+    venv.reset()
+    return lambda: venv.step(np.zeros(N_ENVS, dtype=np.int64)), lambda: venv._last_obs
+
+
+@pytest.mark.parametrize("kind", ["single", "vector", "sb3"])
+def test_one_validation_and_no_copy_per_step(kind):
     reward = build("semi-pa", "replay")
-    calls = {"validate": 0, "score": 0, "observe": 0, "score_and_observe": 0}
+    calls = {"_validate": 0, "score": 0, "observe": 0}
     for name in calls:
-        real = getattr(reward, "_validate" if name == "validate" else name)
+        real = getattr(reward, name)
 
         def counted(*a, _real=real, _name=name, **k):
             calls[_name] += 1
             return _real(*a, **k)
 
-        setattr(reward, "_validate" if name == "validate" else name, counted)
+        setattr(reward, name, counted)
     seen = []
     real_sao = reward.score_and_observe
     reward.score_and_observe = lambda o, a, n, **k: (seen.append(n), real_sao(o, a, n, **k))[1]
-    envs = VectorIntrinsicRewardWrapper(gym.vector.SyncVectorEnv([GridAV] * N_ENVS), reward)
-    envs.reset(seed=0)
-    for step in range(1, 4):
-        envs.step(np.zeros(N_ENVS, dtype=np.int64))
-        assert calls == {"validate": step, "score": 0, "observe": 0, "score_and_observe": step}
+    step, last_obs = _wrapped(kind, reward)
+    for i in range(1, 4):
+        step()
+        assert calls == {"_validate": i, "score": 0, "observe": 0} and len(seen) == i
         # every row valid: the reward got the wrapper's own arrays (the next O_t), not copies of them
-        assert all(seen[-1][k] is envs._last_obs[k] for k in envs._last_obs)
+        assert all(seen[-1][k] is last_obs()[k] for k in last_obs())
