@@ -38,7 +38,8 @@ with ``--report-only``. Its figures, per group, env and reward, over the finishe
   iterations, first covers 90 % of the way from its first value to its final value (0 when the
   final value is not above the first, e.g. a random policy; the last iteration when the smoothed
   metric never gets there);
-* the SEMI alignment accuracy of the last iteration, where the reward reports one.
+* the SEMI alignment accuracy of the last iteration, and SEMI's raw perceptual reward r^p per step
+  averaged over training, where the reward has them.
 """
 
 from __future__ import annotations
@@ -317,6 +318,9 @@ def summarize_run(rows: Sequence[Mapping[str, float]], metric: str) -> dict[str,
         target = start + 0.9 * (final - start)
         conv = next((i for i, v in enumerate(smoothed) if math.isfinite(v) and v >= target), n - 1)
     out = {"final": final, "convergence_iteration": float(conv), "iterations": float(n), "mean": float(np.mean(finite))}
+    perceptual = [k for k in rows[-1] if k.startswith("reward/") and k.endswith("perceptual")] if rows else []
+    if perceptual:  # SEMI's raw r^p per step, before normalisation: where the incongruity knob shows
+        out["perceptual"] = float(np.mean(_finite(r.get(perceptual[0], math.nan) for r in rows) or [math.nan]))
     acc = [k for k in rows[-1] if k.endswith("alignment_accuracy")] if rows else []
     if acc:
         out["alignment_accuracy"] = float(rows[-1][acc[0]])
@@ -374,12 +378,12 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
     for (group, env), rewards in groups.items():
         metric = next((res["metric"] for rw in rewards for _, _, res in done.get((group, env, rw), [])), "metric")
         lines += [f"## {group}: `{env}`", "",
-                  f"| reward | seeds | {metric} (final) | convergence iteration | mean over training | alignment accuracy | wall time per run |",
-                  "|---|---|---|---|---|---|---|"]
+                  f"| reward | seeds | {metric} (final) | convergence iteration | mean over training | alignment accuracy | SEMI r^p (raw, mean) | wall time per run |",
+                  "|---|---|---|---|---|---|---|---|"]
         fig, ax = plt.subplots(figsize=(7, 4))
         for reward in rewards:
             runs = done.get((group, env, reward), [])
-            sums = [res["summary"] for _, _, res in runs]
+            sums = [summarize_run(rows, res["metric"]) for _, rows, res in runs]  # from the rows: today's definitions
             acc = [s.get("alignment_accuracy", math.nan) for s in sums]
             chance = _finite(s.get("alignment_chance", math.nan) for s in sums)
             acc_text = _mean_std(acc) + (f" (chance {np.mean(chance):.2g})" if chance else "")
@@ -387,11 +391,12 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
             lines.append(f"| {reward} | {len(runs)} | {_mean_std([s['final'] for s in sums])} | "
                          f"{_mean_std([s['convergence_iteration'] for s in sums])} | "
                          f"{_mean_std([s.get('mean', math.nan) for s in sums])} | {acc_text if _finite(acc) else '-'} | "
+                         f"{_mean_std([s.get('perceptual', math.nan) for s in sums])} | "
                          f"{(f'{np.mean(wall) / 60:.1f} min') if wall else '-'} |")
             summary_rows.append({"group": group, "env": env, "reward": reward, "metric": metric, "seeds": len(runs),
                                  **{f"{k}_mean": float(np.mean(_finite(s.get(k, math.nan) for s in sums)))
                                     if _finite(s.get(k, math.nan) for s in sums) else math.nan
-                                    for k in ("final", "convergence_iteration", "mean", "alignment_accuracy")},
+                                    for k in ("final", "convergence_iteration", "mean", "alignment_accuracy", "perceptual")},
                                  "final_std": float(np.std(_finite(s["final"] for s in sums), ddof=1))
                                  if len(_finite(s["final"] for s in sums)) > 1 else math.nan})
             if runs:
