@@ -117,7 +117,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "bench_arcade.json"))
     args = parser.parse_args(argv)
 
-    ids = [i for i in semi_envs.registered_ids() if i.endswith("-AV-v0") and "-ALE-" not in i]
+    from semi_envs.arcade import GAMES
+
+    ids = [f"SEMI/{name}-AV-v0" for name, *_ in GAMES]  # the arcade games only (not the other -AV- ids)
     if args.games:
         ids = [f"SEMI/{g}-AV-v0" for g in args.games]
         missing = [i for i in ids if i not in gym.registry]

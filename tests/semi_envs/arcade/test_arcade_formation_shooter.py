@@ -124,7 +124,7 @@ def test_bad_bombs_option():
 
 
 # ---------------------------------------------------------------- single and batched games alike
-# tests/test_arcade_single_vs_batched.py checks random play with the default options; these tests
+# tests/semi_envs/arcade/test_arcade_single_vs_batched.py checks random play with the default options; these tests
 # drive the branches random play seldom reaches (no bombs, a cleared wave, an invasion) and compare
 # the single game with env 0 of a two-env batched game after every step.
 

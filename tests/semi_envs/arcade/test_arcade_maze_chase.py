@@ -204,7 +204,7 @@ def _towards_pellets(game, rng: np.random.Generator) -> int:
 def test_single_game_matches_a_batched_game_through_clears_fruit_and_deaths(n_chasers):
     """The single game and env 0 of a batched game change every state array alike.
 
-    tests/test_arcade_single_vs_batched.py checks random play; this drives both through the rare
+    tests/semi_envs/arcade/test_arcade_single_vs_batched.py checks random play; this drives both through the rare
     branches (maze cleared and regenerated, fruit spawned and eaten, chasers eaten, deaths) on purpose.
     """
     seen: set[str] = set()

@@ -161,7 +161,7 @@ def test_options_errors_and_vector_equivalence():
 def test_single_game_matches_a_batched_game_through_keys_doors_and_treasure(seed):
     """The single game and env 0 of a batched game change everything alike along a solving walk.
 
-    Random play seldom reaches a key, a door or the treasure (``tests/test_arcade_single_vs_batched.py``
+    Random play seldom reaches a key, a door or the treasure (``tests/semi_envs/arcade/test_arcade_single_vs_batched.py``
     plays at random), so this walks the planner's route while a two-env batch takes the same actions.
     """
     env, vec = single_and_batched(ENV_ID, seed, max_keys=3)

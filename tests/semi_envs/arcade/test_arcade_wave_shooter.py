@@ -104,7 +104,7 @@ def test_bad_options_raise():
 
 
 # ---------------------------------------------------------------- single and batched games alike
-# tests/test_arcade_single_vs_batched.py checks random play; these set up the rare branches (wave
+# tests/semi_envs/arcade/test_arcade_single_vs_batched.py checks random play; these set up the rare branches (wave
 # cleared, last building down, cannon hit, bounce, due clock with nobody to drop) on purpose.
 
 
