@@ -6,9 +6,9 @@ cd "$(dirname "$0")/.."
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 if [ "${SEMI_RLLIB:-0}" = "1" ]; then
   # The RLlib environment (gymnasium 1.2.2): the env checks, the reward core and wrappers, and the
-  # RLlib tests; one file per worker, so each RLlib test file starts one local Ray instance.
+  # RLlib tests (about 3 min in one process; the RLlib tests start a local Ray instance of 2 CPUs).
   SEMI_RLLIB=1 bash scripts/install.sh
-  exec "${SEMI_RLLIB_VENV:-.venv-rllib}/bin/python" -m pytest -n 2 --dist loadfile -p no:cacheprovider \
+  exec "${SEMI_RLLIB_VENV:-.venv-rllib}/bin/python" -m pytest -p no:cacheprovider \
     tests/semi_envs/test_envs.py tests/semi_reward/test_reward_core.py tests/semi_reward/test_reward_wrappers.py \
     tests/semi_reward/rllib tests/semi_gym/test_rllib_backend.py "$@"
 fi
