@@ -275,7 +275,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
     from ray.rllib.core import DEFAULT_MODULE_ID
 
     config.validate()
-    if config.num_env_runners > 0 and config.vec != "dummy":
+    if config.vec != "dummy":
         raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes.")
     torch.set_num_threads(config.threads)
     echo = _echo(config)
