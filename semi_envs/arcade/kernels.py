@@ -16,8 +16,9 @@ and apply the rules to env ``i`` (see ``docs/writing-a-game.md``)::
             blit(canvas[i], BALL, y, x, e.palettes[i, BALL_C])
 
 The single env runs them on arrays of one env, the vector env on all ``num_envs``: one definition of
-the rules serves both. Everything here is compiled too (callable only from compiled code), except
-:func:`sprite_offsets`, which builds the pixel table a sprite is drawn with.
+the rules serves both. Everything here is compiled too, for the kernels to call (from Python the
+functions work, at a dispatch cost per call), except :func:`sprite_offsets`, which builds the pixel
+table a sprite is drawn with.
 
 ``e`` is an :data:`Engine` namedtuple: ``rstate`` (uint64 stream state per env, read with
 :func:`rand`), ``counts`` ``(B, n_events)`` (written with :func:`emit`), ``score``, ``lives``,
