@@ -276,7 +276,8 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
 
     config.validate()
     if config.vec != "dummy":
-        raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes.")
+        raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes. "
+                         "Fix: drop --vec and set --num-env-runners N.")
     torch.set_num_threads(config.threads)
     echo = _echo(config)
     obs_space, act_space, meta = probe_env(config)
