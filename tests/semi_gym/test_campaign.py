@@ -164,22 +164,27 @@ def test_a_killed_run_resumes_to_the_same_result_as_an_uninterrupted_one(tmp_pat
     assert na.keys() == nb.keys() and all(torch.equal(na[k], nb[k]) for k in na)
 
 
-@pytest.mark.parametrize("reward", ["icm", "disagreement", "rnd", "none"])
-def test_resume_is_exact_for_every_reward_kind(tmp_path: Path, reward: str, monkeypatch) -> None:
-    whole = run_explore(_config(tmp_path / "whole", reward))
+def _interrupt_after(iterations: int, config: ExploreConfig, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run ``config`` and stop it (KeyboardInterrupt, like Ctrl-C) after ``iterations`` iterations."""
     import semi_gym.callbacks as callbacks
 
     original = callbacks.ExplorationCallback._on_rollout_end
 
-    def stop_after_four(self) -> None:
+    def stop(self: callbacks.ExplorationCallback) -> None:
         original(self)
-        if len(self.rows) == 4:
+        if len(self.rows) == iterations:
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", stop_after_four)
-    with pytest.raises(KeyboardInterrupt):
-        run_explore(_config(tmp_path / "cut", reward))
-    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", original)
+    with monkeypatch.context() as patch:
+        patch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", stop)
+        with pytest.raises(KeyboardInterrupt):
+            run_explore(config)
+
+
+@pytest.mark.parametrize("reward", ["icm", "disagreement", "rnd", "none"])
+def test_resume_is_exact_for_every_reward_kind(tmp_path: Path, reward: str, monkeypatch) -> None:
+    whole = run_explore(_config(tmp_path / "whole", reward))
+    _interrupt_after(4, _config(tmp_path / "cut", reward), monkeypatch)
     resumed = run_explore(_config(tmp_path / "cut", reward))
     strip = [{k: v for k, v in r.items() if k != "time_s"} for r in whole.rows]
     again = [{k: v for k, v in r.items() if k != "time_s"} for r in resumed.rows]
@@ -192,19 +197,7 @@ def test_resume_is_exact_for_every_reward_kind(tmp_path: Path, reward: str, monk
 
 
 def test_resume_refuses_a_checkpoint_of_other_options(tmp_path: Path, monkeypatch) -> None:
-    import semi_gym.callbacks as callbacks
-
-    original = callbacks.ExplorationCallback._on_rollout_end
-
-    def stop(self) -> None:
-        original(self)
-        if len(self.rows) == 2:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", stop)
-    with pytest.raises(KeyboardInterrupt):
-        run_explore(_config(tmp_path / "r", "rnd"))
-    monkeypatch.setattr(callbacks.ExplorationCallback, "_on_rollout_end", original)
+    _interrupt_after(2, _config(tmp_path / "r", "rnd"), monkeypatch)
     with pytest.raises(ValueError, match="other options.*learning_rate.*Fix: rerun with the same options"):
         run_explore(_config(tmp_path / "r", "rnd", learning_rate=1e-3))
 
