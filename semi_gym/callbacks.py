@@ -3,8 +3,10 @@
 :class:`ExplorationCallback` turns each PPO rollout into one row of ``progress.csv``: the
 exploration metric (``interaction_rate`` where the env reports ``info["interaction"]``, else the
 mean extrinsic return of the episodes finished in the rollout), every reward component and the
-reward model's metrics (via :class:`semi_reward.sb3.RewardLoggerCallback`), and PPO's losses of
-the previous update. Its :meth:`~ExplorationCallback.state` / :meth:`~ExplorationCallback.restore`
+reward model's metrics (via :class:`semi_reward.sb3.RewardLoggerCallback`), PPO's losses of
+the previous update, and, on an env that reports ``info["incongruent"]`` (the arcade games'
+incongruity knob), SEMI's raw r^p on the swapped-sound steps against the other steps with a sound
+event. Its :meth:`~ExplorationCallback.state` / :meth:`~ExplorationCallback.restore`
 carry the rows and the episodes in progress across a checkpoint.
 """
 
@@ -121,6 +123,10 @@ class ExplorationCallback(BaseCallback):
         self.rows: list[dict[str, float]] = []
         self.tally: EpisodeTally | None = None
         self._restored: Mapping[str, Any] | None = None
+        # SEMI's raw r^p on steps whose sound the env swapped (info["incongruent"]) and on the other
+        # steps with a sound event: where the games' incongruity knob shows during training
+        self._swapped: list[float] = []
+        self._matched: list[float] = []
         self._t0 = 0.0
         self._elapsed_before = 0.0  # wall time of the run before a resume
 
@@ -150,13 +156,29 @@ class ExplorationCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         assert self.tally is not None
-        self.tally.update(self.locals["infos"], self.locals["dones"])
+        infos = self.locals["infos"]
+        self.tally.update(infos, self.locals["dones"])
+        for info in infos:
+            comps = info.get("reward_components")
+            if "incongruent" not in info or not comps:
+                continue
+            key = next((k for k in comps if k.endswith("perceptual")), None)
+            if key is not None and info["incongruent"]:
+                self._swapped.append(float(comps[key]))
+            elif key is not None and info.get("events"):
+                self._matched.append(float(comps[key]))
         return True
 
     def _on_rollout_end(self) -> None:
         assert self.tally is not None
         row = self.tally.pop_row(len(self.rows) + 1, self.num_timesteps,
                                  self._elapsed_before + time.perf_counter() - self._t0)
+        if self._swapped or self._matched:
+            row["incongruent_steps"] = float(len(self._swapped))
+            row["perceptual_incongruent"] = float(np.mean(self._swapped)) if self._swapped else math.nan
+            row["perceptual_congruent_event"] = float(np.mean(self._matched)) if self._matched else math.nan
+            self._swapped.clear()
+            self._matched.clear()
         if self.reward_logger is not None:
             row.update(self.reward_logger.last_values)
         # PPO's losses of the previous update (SB3 records them in train(), after this hook).

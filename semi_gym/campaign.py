@@ -39,7 +39,8 @@ with ``--report-only``. Its figures, per group, env and reward, over the finishe
   final value is not above the first, e.g. a random policy; the last iteration when the smoothed
   metric never gets there);
 * the SEMI alignment accuracy of the last iteration, and SEMI's raw perceptual reward r^p per step
-  averaged over training, where the reward has them.
+  averaged over training, where the reward has them; with the games' incongruity knob on, also the
+  mean r^p on the steps whose sound was swapped against the other steps with a sound event.
 """
 
 from __future__ import annotations
@@ -321,6 +322,10 @@ def summarize_run(rows: Sequence[Mapping[str, float]], metric: str) -> dict[str,
     perceptual = [k for k in rows[-1] if k.startswith("reward/") and k.endswith("perceptual")] if rows else []
     if perceptual:  # SEMI's raw r^p per step, before normalisation: where the incongruity knob shows
         out["perceptual"] = float(np.mean(_finite(r.get(perceptual[0], math.nan) for r in rows) or [math.nan]))
+    for key in ("perceptual_incongruent", "perceptual_congruent_event"):
+        values = _finite(r.get(key, math.nan) for r in rows)
+        if values:
+            out[key] = float(np.mean(values))
     acc = [k for k in rows[-1] if k.endswith("alignment_accuracy")] if rows else []
     if acc:
         out["alignment_accuracy"] = float(rows[-1][acc[0]])
@@ -387,6 +392,10 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
             acc = [s.get("alignment_accuracy", math.nan) for s in sums]
             chance = _finite(s.get("alignment_chance", math.nan) for s in sums)
             acc_text = _mean_std(acc) + (f" (chance {np.mean(chance):.2g})" if chance else "")
+            swapped = [s.get("perceptual_incongruent", math.nan) for s in sums]
+            if _finite(swapped):  # the incongruity knob: r^p on swapped-sound steps vs other sound events
+                acc_text += (f"; r^p swapped {_mean_std(swapped)} vs matched "
+                             f"{_mean_std([s.get('perceptual_congruent_event', math.nan) for s in sums])}")
             wall = _finite(res.get("time_s", math.nan) for _, _, res in runs)
             lines.append(f"| {reward} | {len(runs)} | {_mean_std([s['final'] for s in sums])} | "
                          f"{_mean_std([s['convergence_iteration'] for s in sums])} | "

@@ -112,8 +112,8 @@ def test_quick_campaign_writes_the_tables_and_a_rerun_skips_finished_runs(tmp_pa
     assert "3 finished, 0 to run" in capsys.readouterr().out
 
 
-def _config(out: Path, reward: str = "semi-pa", **kw) -> ExploreConfig:
-    return ExploreConfig(env="SEMI/Paddle-AV-v0", reward=reward, steps=6 * 2 * 32, n_envs=2, n_steps=32,
+def _config(out: Path, reward: str = "semi-pa", env: str = "SEMI/Paddle-AV-v0", **kw) -> ExploreConfig:
+    return ExploreConfig(env=env, reward=reward, steps=6 * 2 * 32, n_envs=2, n_steps=32,
                          batch_size=32, n_epochs=2, progress=False, verbose=0, checkpoint_every=1, resume=True,
                          reward_kwargs=SMALL_REWARD, out=str(out), **kw)
 
@@ -251,3 +251,12 @@ def test_a_run_held_by_another_live_campaign_process_is_skipped_and_a_stale_lock
     assert "skipped: another campaign process is running it" in text
     assert not (held / "result.json").exists() and (stale / "result.json").exists()
     assert not (stale / "run.lock").exists()
+
+
+def test_rows_split_semi_perceptual_reward_by_the_incongruity_knob(tmp_path: Path) -> None:
+    result = run_explore(_config(tmp_path / "k", env="SEMI/MazeChase-AV-v0", env_kwargs={"incongruity": 0.5}))
+    swapped = [r["incongruent_steps"] for r in result.rows]
+    assert sum(swapped) > 0  # half of MazeChase's event sounds are another event's
+    assert all(np.isfinite(r["perceptual_congruent_event"]) for r in result.rows if r["incongruent_steps"] < 64)
+    assert any(np.isfinite(r["perceptual_incongruent"]) and r["perceptual_incongruent"] > 0 for r in result.rows)
+    assert "perceptual_incongruent" not in run_explore(_config(tmp_path / "plain", reward="icm")).rows[0]
