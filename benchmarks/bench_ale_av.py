@@ -16,14 +16,13 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from _report import command, machine, write_result  # benchmarks/_report.py: run as scripts
 
 import semi_envs  # noqa: F401  (registers the ids)
 
@@ -92,16 +91,8 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"{'env':48s} {'steps/CPU s':>12s} {'x ALE':>7s}")
     for row in rows:
         print(f"{row['env']:48s} {row['steps_per_cpu_s']:12,.0f} {row['ratio_to_ale']:7.2f}")
-    result = {
-        "command": "python benchmarks/bench_ale_av.py " + " ".join(argv or []),
-        "args": vars(args),
-        "machine": platform.platform(),
-        "rows": rows,
-    }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"wrote {out}")
+    result = {"command": command("bench_ale_av.py", argv), "args": vars(args), "machine": machine(), "rows": rows}
+    write_result(args.out, result)
     return result
 
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -41,6 +40,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from _report import command, machine, write_result  # benchmarks/_report.py: run as scripts
 
 import semi_envs
 
@@ -84,6 +84,7 @@ _WARMUP = """
 import json, sys, time
 t0 = time.perf_counter()
 import gymnasium as gym, numpy as np, semi_envs
+
 out = {"import_s": time.perf_counter() - t0}
 for env_id in sys.argv[1:]:
     t = time.perf_counter()
@@ -174,14 +175,14 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"{i:34s} {s:15,.0f} {rs or float('nan'):7.2f} {v:16,.0f} {rv or float('nan'):7.2f}")
 
     if warmup is not None:
-        print(f"compile warm-up (make, reset, one step of the single and a 2-env batched env, new process):")
+        print("compile warm-up (make, reset, one step of the single and a 2-env batched env, new process):")
         print(f"{'env':34s} {'first process s':>16s} {'cached s':>9s}")
         print(f"{'import gymnasium, semi_envs':34s} {warmup['first_process']['import_s']:16.2f} {warmup['cached']['import_s']:9.2f}")
         for i in ids:
             print(f"{i:34s} {warmup['first_process'][i]:16.2f} {warmup['cached'][i]:9.2f}")
 
     result = {
-        "command": "python benchmarks/bench_arcade.py " + " ".join(argv if argv is not None else os.sys.argv[1:]),
+        "command": command("bench_arcade.py", argv),
         "baseline": "ALE/MsPacman-v5 sound_obs=True (frameskip 4), random actions",
         "ale_steps_per_s": ale_sps,
         "num_envs": args.num_envs,
@@ -192,14 +193,9 @@ def main(argv: list[str] | None = None) -> dict:
         "wall_samples": wall,
         "games": rows,
         "warmup_s": warmup,
-        "load_average": os.getloadavg(),
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__},
-        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": {**machine(), "numpy": np.__version__},
     }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"wrote {out}")
+    write_result(args.out, result)
     return result
 
 

@@ -21,14 +21,14 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _report import command, machine, write_result  # benchmarks/_report.py: run as scripts
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -68,21 +68,15 @@ def main(argv: list[str] | None = None) -> int:
                       f"(loop {res['loop_s']} s, setup {res['setup_s']} s)", flush=True)
     rates = {r: statistics.median(x["steps_per_s"] for x in v) for r, v in runs.items()}
     base = args.rewards[0]
-    ratios = {r: round(statistics.median(a["steps_per_s"] / b["steps_per_s"] for a, b in zip(runs[base], v)), 2)
+    ratios = {r: round(statistics.median(a["steps_per_s"] / b["steps_per_s"] for a, b in zip(runs[base], v, strict=True)), 2)
               for r, v in runs.items() if r != base}
-    load = os.getloadavg()
-    payload = {"env": args.env, "steps": args.steps, "rounds": args.rounds, "vec": args.vec,
-               "median_steps_per_s": rates, f"slowdown_vs_{base}": ratios, "runs": runs,
-               "load_average": load, "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                                                  "python": platform.python_version()},
-               "command": "python " + " ".join([sys.argv[0], *(argv if argv is not None else sys.argv[1:])])}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(payload, indent=2) + "\n")
+    payload = {"command": command("bench_training.py", argv), "env": args.env, "steps": args.steps,
+               "rounds": args.rounds, "vec": args.vec, "median_steps_per_s": rates,
+               f"slowdown_vs_{base}": ratios, "runs": runs, "machine": machine()}
     for r, v in rates.items():
         print(f"{args.env} {r}: {v:.1f} env steps/s (median of {args.rounds})"
               + (f", {ratios[r]:.2f}x slower than {base}" if r in ratios else ""))
-    print(f"load average {load[0]:.1f}; wrote {out}")
+    write_result(args.out, payload)
     return 0
 
 

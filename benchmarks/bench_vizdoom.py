@@ -29,12 +29,10 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import shutil
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -42,6 +40,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from _report import command, machine, write_result  # benchmarks/_report.py: run as scripts
 
 import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.vizdoom import SCENARIOS, env_id
@@ -197,19 +196,8 @@ def main(argv: list[str] | None = None) -> dict:
     for row in rows:
         ratio = "" if row["overhead_vs_raw"] is None else f"{row['overhead_vs_raw']:8.2f}"
         print(f"{row['env']:70s} {row['steps_per_s']:9,.0f} {ratio}")
-    result = {
-        "command": " ".join(
-            ["python benchmarks/bench_vizdoom.py", *(sys.argv[1:] if argv is None else argv)]
-        ),
-        "args": vars(args),
-        "machine": platform.platform(),
-        "cpus": os.cpu_count(),
-        "rows": rows,
-    }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"wrote {out}")
+    result = {"command": command("bench_vizdoom.py", argv), "args": vars(args), "machine": machine(), "rows": rows}
+    write_result(args.out, result)
     return result
 
 

@@ -415,7 +415,13 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     from stable_baselines3.common.logger import configure
 
     from semi_gym.callbacks import ExplorationCallback, ProgressBarCallback
-    from semi_gym.checkpoint import CheckpointCallback, load_checkpoint, replay, restore_agent, save_checkpoint
+    from semi_gym.checkpoint import (
+        CheckpointCallback,
+        load_checkpoint,
+        replay,
+        restore_agent,
+        save_checkpoint,
+    )
     from semi_gym.vec_wrappers import ActionRecorder
     from semi_reward.sb3.callbacks import PolicySyncCallback, RewardLoggerCallback
     from semi_reward.sb3.extractor import multimodal_policy_kwargs
