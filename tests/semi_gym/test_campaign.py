@@ -209,7 +209,8 @@ def test_random_policy_rows_are_reproducible_and_need_no_reward(tmp_path: Path) 
     assert [r["timesteps"] for r in a.rows] == [64.0 * i for i in range(1, 7)]
     np.testing.assert_array_equal([r["extrinsic_return"] for r in a.rows], [r["extrinsic_return"] for r in b.rows])
     np.testing.assert_array_equal([r["episodes"] for r in a.rows], [r["episodes"] for r in b.rows])
-    assert sum(r["episodes"] for r in a.rows) >= 6 * 2 * 32 // 40 - 2 and np.isfinite(a.rows[-1]["extrinsic_return"])
+    assert sum(r["episodes"] for r in a.rows) == 2 * (6 * 32 // 40)  # each env ends an episode every 40 steps
+    assert np.isfinite([r["extrinsic_return"] for r in a.rows if r["episodes"]]).all()
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "benchmarks" / "campaigns").glob("*.toml")), ids=lambda p: p.stem)
