@@ -65,6 +65,7 @@ import numpy as np
 import tomllib
 
 from semi_gym.explore import ExploreConfig, run_explore
+from semi_gym.outputs import write_csv
 
 __all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "summarize_run"]
 
@@ -369,7 +370,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
         done.setdefault((run.group, run.env, run.reward), []).append((run.seed, rows, result))
         all_rows += [{"group": run.group, "env": run.env, "reward": run.reward, "seed": run.seed, **r} for r in rows]
     files = {"report": root / "report.md", "summary": root / "summary.csv", "runs": root / "runs.csv"}
-    _write_table(files["runs"], all_rows)
+    write_csv(files["runs"], all_rows)
 
     summary_rows: list[dict[str, Any]] = []
     lines = [f"# Campaign `{campaign.name}`", "", campaign.description, "",
@@ -425,7 +426,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
     versions = next((res["versions"] for v in done.values() for _, _, res in v), _versions())
     lines += ["Versions and machine: " + ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
     files["report"].write_text("\n".join(lines))
-    _write_table(files["summary"], summary_rows)
+    write_csv(files["summary"], summary_rows)
     echo(f"campaign {campaign.name}: wrote {', '.join(str(p) for p in files.values())}")
     return files
 
@@ -441,17 +442,6 @@ def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]],
     (line,) = ax.plot(steps, mean, marker="o", markersize=2, label=f"{label} ({len(runs)})")
     if len(runs) > 1:
         ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-
-
-def _write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
-    columns: list[str] = []
-    for row in rows:
-        columns += [k for k in row if k not in columns]
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
 
 
 # -- CLI -------------------------------------------------------------------------------------

@@ -35,19 +35,19 @@ Run ``semi-explore --help`` for the options; with no arguments it runs the small
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import difflib
-import inspect
 import json
 import math
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from semi_gym.envs import _env_metadata, make_vec_env
+from semi_gym.outputs import curve_figure, plot_curve, write_csv
 
 __all__ = [
     "DEFAULT_ENV",
@@ -55,9 +55,11 @@ __all__ = [
     "ExploreConfig",
     "ExploreResult",
     "build_reward",
+    "curve_figure",
     "make_vec_env",
     "main",
     "parse_args",
+    "plot_curve",
     "run_explore",
 ]
 
@@ -194,204 +196,6 @@ def wrap_reward(venv: Any, reward: Any, *, intrinsic_coef: float, extrinsic_coef
     )
 
 
-# -- env -------------------------------------------------------------------------------------
-
-
-def _register_ids(env_id: str) -> None:
-    import semi_envs  # noqa: F401  (registers SEMI/ ids)
-
-    if env_id.startswith("ALE/"):
-        import gymnasium as gym
-
-        try:
-            import ale_py
-        except ImportError as exc:  # pragma: no cover
-            raise ImportError(f"{env_id} needs ale-py: pip install 'semi-gym[ale]'.") from exc
-        gym.register_envs(ale_py)
-
-
-def _make_env_fn(env_id: str, env_kwargs: Mapping[str, Any]) -> Any:
-    def _init() -> Any:
-        import gymnasium as gym
-
-        _register_ids(env_id)
-        return gym.make(env_id, **dict(env_kwargs))
-
-    return _init
-
-
-def make_vec_env(env_id: str, n_envs: int, *, seed: int = 0, env_kwargs: Mapping[str, Any] | None = None,
-                 vec: str = "dummy") -> Any:
-    """``VecMonitor(DummyVecEnv | SubprocVecEnv)`` of ``n_envs`` copies of ``env_id``, seeded.
-
-    Raises:
-        ValueError: if the env id is not registered (the message lists close ``SEMI/`` ids).
-    """
-    import gymnasium as gym
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
-
-    _register_ids(env_id)
-    if ":" not in env_id and env_id not in gym.registry:
-        known = sorted(i for i in gym.registry if i.startswith("SEMI/"))
-        close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.5)
-        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-        raise ValueError(
-            f"Unknown env id {env_id!r}.{hint} Registered SEMI ids: {known}. Fix: pass --env with one of them."
-        )
-    env_kwargs = dict(env_kwargs or {})
-    check_env_kwargs(env_id, env_kwargs)
-    fns = [_make_env_fn(env_id, env_kwargs) for _ in range(n_envs)]
-    if vec == "subproc":  # an env that cannot be built fails here, with its message, not in a worker
-        _checked_make(env_id, env_kwargs, fns[0]).close()
-        venv = SubprocVecEnv(fns)
-    else:
-        venv = _checked_make(env_id, env_kwargs, lambda: DummyVecEnv(fns))
-    venv.seed(seed)
-    return VecMonitor(venv)
-
-
-def _env_options(env_id: str) -> tuple[set[str], bool]:
-    """Keyword options ``gym.make(env_id, **kw)`` takes, and whether it takes any (``**kwargs``)."""
-    import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
-
-    spec = gym.spec(env_id)
-    creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
-    names = {"max_episode_steps", "disable_env_checker", *spec.kwargs}
-    open_ended = False
-    try:
-        params = inspect.signature(creator).parameters.values()
-    except (TypeError, ValueError):
-        return names, True
-    for p in params:
-        if p.kind == p.VAR_KEYWORD:
-            open_ended = True
-        elif p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD):
-            names.add(p.name)
-    game = getattr(creator, "game_class", None)  # the arcade games: their options are the game's
-    if game is not None and isinstance(getattr(game, "option_defaults", None), Mapping):
-        names |= set(game.option_defaults)
-        open_ended = False
-    return names, open_ended
-
-
-def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
-    """Raise ``ValueError`` naming the fix when ``env_kwargs`` holds an option ``env_id`` does not take."""
-    if ":" in env_id:
-        return
-    try:
-        names, open_ended = _env_options(env_id)
-    except Exception:  # noqa: BLE001 - the env's own error, at gym.make, is then the message
-        return
-    unknown = [k for k in env_kwargs if k not in names]
-    if unknown and not open_ended:
-        hints = []
-        for k in unknown:
-            close = difflib.get_close_matches(k, sorted(names), n=1, cutoff=0.6)
-            hints.append(f"{k!r} (did you mean {close[0]!r}?)" if close else repr(k))
-        raise ValueError(
-            f"--env-kwargs: {env_id} has no option {', '.join(hints)}; its options are "
-            f"{sorted(n for n in names if not n.startswith('_'))}. Fix: correct the key in --env-kwargs."
-        )
-
-
-def _checked_make(env_id: str, env_kwargs: Mapping[str, Any], make: Any) -> Any:
-    """``make()``, with the env's ``TypeError`` for a bad option turned into a ``ValueError`` naming --env-kwargs."""
-    try:
-        return make()
-    except TypeError as exc:
-        raise ValueError(
-            f"--env-kwargs {json.dumps(dict(env_kwargs))} rejected by {env_id}: {exc}. "
-            "Fix: correct the key or value in --env-kwargs."
-        ) from exc
-
-
-def _env_metadata(venv: Any) -> dict[str, Any]:
-    meta = venv.get_attr("metadata", indices=[0])[0]
-    return dict(meta or {})
-
-
-# -- outputs ---------------------------------------------------------------------------------
-
-
-def _write_csv(path: Path, rows: Sequence[Mapping[str, float]]) -> None:
-    columns: list[str] = []
-    for row in rows:
-        columns += [k for k in row if k not in columns]
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
-    tmp.replace(path)
-
-
-def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = "") -> Any:
-    """The figure :func:`plot_curve` writes (a matplotlib ``Figure``; close it when done).
-
-    Panels against env steps: the exploration metric; the reward components (raw values before
-    normalisation, signed, on a symmetric log scale; every term's ``total`` dashed and drawn
-    first, so the components it sums stay visible on top of it); and the reward models'
-    accuracies (SEMI's alignment accuracy and its chance level) when present. Every line has
-    point markers, so a one-iteration run shows its single point.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    steps = [r["timesteps"] for r in rows]
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    comp_keys = [k for k in keys if k.startswith("reward/")]
-    # totals first (underneath), the parts they sum after them
-    comp_keys.sort(key=lambda k: 0 if k.rsplit("/", 1)[-1] == "total" else 1)
-    acc_keys = [k for k in keys if "accuracy" in k or k.endswith("_chance")]
-    panels = 2 + bool(acc_keys)
-    fig, axes = plt.subplots(panels, 1, figsize=(7, 2.6 * panels + 0.6), sharex=True)
-    ax0, ax1 = axes[0], axes[1]
-    ax0.plot(steps, [r.get(metric, math.nan) for r in rows], "o-")
-    ax0.set_ylabel(metric.replace("_", " "))
-    ax0.set_title(title)
-    for z, key in enumerate(comp_keys):
-        total = key.rsplit("/", 1)[-1] == "total"
-        ax1.plot(steps, [r.get(key, math.nan) for r in rows], "--" if total else "-", marker="o",
-                 markersize=3, linewidth=2.5 if total else 1.5, alpha=0.6 if total else 1.0, zorder=2 + z,
-                 label=key.split("/", 1)[1])
-    values = [abs(r[k]) for r in rows for k in comp_keys if k in r and math.isfinite(r[k]) and r[k] != 0]
-    if values:
-        ax1.set_yscale("symlog", linthresh=max(min(values), 1e-12))
-    ax1.set_ylabel("mean per step")
-    if comp_keys:
-        ax1.legend(fontsize="x-small", ncol=2)
-    if acc_keys:
-        for key in acc_keys:
-            axes[2].plot(steps, [r.get(key, math.nan) for r in rows], "--" if key.endswith("_chance") else "-",
-                         marker="o", markersize=3, label=key)
-        axes[2].set_ylabel("accuracy")
-        axes[2].legend(fontsize="x-small")
-    if len(steps) == 1:  # one point: give the x axis a width so the point is not on the frame
-        for ax in axes:
-            ax.set_xlim(steps[0] * 0.5, steps[0] * 1.5 + 1)
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("environment steps")
-    fig.tight_layout()
-    return fig
-
-
-def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, title: str = "") -> Path:
-    """Write :func:`curve_figure` to ``path`` (PNG) and return ``path``."""
-    import matplotlib.pyplot as plt
-
-    fig = curve_figure(rows, metric, title)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
 # -- the run ---------------------------------------------------------------------------------
 
 
@@ -469,7 +273,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     model.set_logger(configure(str(out / "sb3"), formats))
 
     reward_logger = RewardLoggerCallback() if reward is not None else None
-    exploration = ExplorationCallback(reward_logger, lambda rows: _write_csv(out / "progress.csv", rows), echo)
+    exploration = ExplorationCallback(reward_logger, lambda rows: write_csv(out / "progress.csv", rows), echo)
     if resumed is not None:
         exploration.restore(resumed["exploration"])
     callbacks: list[Any] = [c for c in (reward_logger, exploration) if c is not None]
@@ -531,7 +335,7 @@ def run_random_policy(config: ExploreConfig) -> ExploreResult:
             tally.update(infos, dones)
         steps += venv.num_envs * config.n_steps
         rows.append(tally.pop_row(len(rows) + 1, steps, time.perf_counter() - t0))
-        _write_csv(out / "progress.csv", rows)
+        write_csv(out / "progress.csv", rows)
         echo(exploration_line(rows[-1], tally.metric))
     venv.close()
     files = {"csv": out / "progress.csv", "png": out / "curve.png", "config": out / "config.json"}

@@ -47,7 +47,6 @@ Example:
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import time
 from collections.abc import Mapping, Sequence
@@ -56,6 +55,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from semi_gym.outputs import write_csv
 
 __all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe"]
 
@@ -423,8 +424,8 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
             rows += r
             runs.append(run)
             echo(_summary_line(run, r))
-    _write_csv(out / "probe.csv", rows)
-    _write_csv(out / "runs.csv", runs)
+    write_csv(out / "probe.csv", rows)
+    write_csv(out / "runs.csv", runs)
     (out / "probe.json").write_text(json.dumps({"config": asdict(config), "runs": runs, "rows": rows}, indent=1))
     plot_probe(rows, runs, out / "probe.png", title=config.env)
     return {"rows": rows, "runs": runs, "out": out}
@@ -437,16 +438,6 @@ def _summary_line(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> 
         align = f" alignment {run['alignment_accuracy']:.3f} (chance {run['alignment_chance']:.4f})"
     return (f"[probe] {run['env']} {run['reward']} seed {run['seed']}: {run['gradient_steps']} gradient steps, "
             f"{run['train_seconds']:.0f} s{align}; AUC of total: {aucs}")
-
-
-def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
 
 
 def plot_probe(rows: Sequence[Mapping[str, Any]], runs: Sequence[Mapping[str, Any]], path: Path, title: str = "") -> Path:

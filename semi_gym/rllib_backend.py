@@ -39,16 +39,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from semi_gym.explore import (
-    ExploreConfig,
-    ExploreResult,
-    _checked_make,
-    _echo,
-    _register_ids,
-    _write_csv,
-    check_env_kwargs,
-    plot_curve,
-)
+from semi_gym.envs import _checked_make, _register_ids, check_env_kwargs
+from semi_gym.explore import ExploreConfig, ExploreResult, _echo
+from semi_gym.outputs import plot_curve, write_csv
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
            "init_local_ray", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
@@ -313,7 +306,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
             learner_results = result.get("learners", {}).get(DEFAULT_MODULE_ID, {})
             row = _row(it, timesteps, t0, episodes, metric, values, learner_results)
             rows.append(row)
-            _write_csv(out / "progress.csv", rows)
+            write_csv(out / "progress.csv", rows)
             if bar is not None:
                 bar.update(rollout)
             parts = [f"iter {it:3d}", f"steps {timesteps:7d}", f"eps {len(episodes):3d}", f"{metric} {row[metric]:.3f}"]

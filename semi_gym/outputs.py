@@ -1,0 +1,91 @@
+"""The files a run writes besides its models: the progress table and the curve figure."""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["curve_figure", "plot_curve", "write_csv"]
+
+
+def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Write ``rows`` (dicts; the columns in order of first appearance, ``nan`` as an empty cell)
+    to ``path`` through a temporary file, so a reader never sees half a table."""
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
+    tmp.replace(path)
+
+
+def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = "") -> Any:
+    """The figure :func:`plot_curve` writes (a matplotlib ``Figure``; close it when done).
+
+    Panels against env steps: the exploration metric; the reward components (raw values before
+    normalisation, signed, on a symmetric log scale; every term's ``total`` dashed and drawn
+    first, so the components it sums stay visible on top of it); and the reward models'
+    accuracies (SEMI's alignment accuracy and its chance level) when present. Every line has
+    point markers, so a one-iteration run shows its single point.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["timesteps"] for r in rows]
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    comp_keys = [k for k in keys if k.startswith("reward/")]
+    # totals first (underneath), the parts they sum after them
+    comp_keys.sort(key=lambda k: 0 if k.rsplit("/", 1)[-1] == "total" else 1)
+    acc_keys = [k for k in keys if "accuracy" in k or k.endswith("_chance")]
+    panels = 2 + bool(acc_keys)
+    fig, axes = plt.subplots(panels, 1, figsize=(7, 2.6 * panels + 0.6), sharex=True)
+    ax0, ax1 = axes[0], axes[1]
+    ax0.plot(steps, [r.get(metric, math.nan) for r in rows], "o-")
+    ax0.set_ylabel(metric.replace("_", " "))
+    ax0.set_title(title)
+    for z, key in enumerate(comp_keys):
+        total = key.rsplit("/", 1)[-1] == "total"
+        ax1.plot(steps, [r.get(key, math.nan) for r in rows], "--" if total else "-", marker="o",
+                 markersize=3, linewidth=2.5 if total else 1.5, alpha=0.6 if total else 1.0, zorder=2 + z,
+                 label=key.split("/", 1)[1])
+    values = [abs(r[k]) for r in rows for k in comp_keys if k in r and math.isfinite(r[k]) and r[k] != 0]
+    if values:
+        ax1.set_yscale("symlog", linthresh=max(min(values), 1e-12))
+    ax1.set_ylabel("mean per step")
+    if comp_keys:
+        ax1.legend(fontsize="x-small", ncol=2)
+    if acc_keys:
+        for key in acc_keys:
+            axes[2].plot(steps, [r.get(key, math.nan) for r in rows], "--" if key.endswith("_chance") else "-",
+                         marker="o", markersize=3, label=key)
+        axes[2].set_ylabel("accuracy")
+        axes[2].legend(fontsize="x-small")
+    if len(steps) == 1:  # one point: give the x axis a width so the point is not on the frame
+        for ax in axes:
+            ax.set_xlim(steps[0] * 0.5, steps[0] * 1.5 + 1)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("environment steps")
+    fig.tight_layout()
+    return fig
+
+
+def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, title: str = "") -> Path:
+    """Write :func:`curve_figure` to ``path`` (PNG) and return ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig = curve_figure(rows, metric, title)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
