@@ -20,6 +20,7 @@ A campaign file (TOML) lists groups of runs, each a grid of env ids x rewards x 
     envs = ["SEMI/FetchPush-RGBD-v0"]
     rewards = ["none", "semi-pa"]
     extrinsic_coef = 1.0           # a group's own options override the defaults
+    metric = "extrinsic_return"    # the report's column (default: interaction rate on Fetch)
 
 Every run writes its own folder ``<out>/<group>/<env>/<reward>/s<seed>/`` (``progress.csv``,
 ``curve.png``, ``config.json``, ``result.json`` once finished, ``checkpoint/`` while running). A
@@ -72,7 +73,7 @@ __all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "sum
 #: ``--quick``: one seed, two short iterations on two envs and a reward that trains at once.
 QUICK = {"steps": 128, "n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 2, "checkpoint_every": 1}
 QUICK_REWARD_KWARGS = {"batch_size": 32, "buffer_size": 256, "learning_starts": 32, "train_freq": 32}
-_GROUP_KEYS = {"name", "envs", "rewards", "seeds"}
+_GROUP_KEYS = {"name", "envs", "rewards", "seeds", "metric"}
 _CONFIG_FIELDS = {f.name for f in dataclasses.fields(ExploreConfig)} - {"env", "reward", "seed", "out", "resume"}
 
 
@@ -85,6 +86,7 @@ class Run:
     reward: str
     seed: int
     config: ExploreConfig
+    metric: str | None = None  # the report's column for the group (default: the run's own metric)
 
     @property
     def run_id(self) -> str:
@@ -156,7 +158,7 @@ def load_campaign(path: str | os.PathLike, out: str | os.PathLike | None = None,
                         settings["reward_kwargs"] = {**settings.get("reward_kwargs", {}), **QUICK_REWARD_KWARGS}
                     config = ExploreConfig(env=env, reward=reward, seed=int(seed), progress=False, resume=True,
                                            **settings)
-                    run = Run(gname, env, reward, int(seed), config)
+                    run = Run(gname, env, reward, int(seed), config, g.get("metric"))
                     config.out = str(root / run.run_id)
                     config.validate()
                     runs.append(run)
@@ -377,19 +379,21 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
              f"Command: `semi-explore campaign {campaign.path}`; {sum(len(v) for v in done.values())} of "
              f"{len(campaign.runs)} runs finished.", ""]
     groups: dict[tuple[str, str], list[str]] = {}
+    metrics = {(run.group, run.env): run.metric for run in campaign.runs}
     for run in campaign.runs:
         rewards = groups.setdefault((run.group, run.env), [])
         if run.reward not in rewards:
             rewards.append(run.reward)
     for (group, env), rewards in groups.items():
-        metric = next((res["metric"] for rw in rewards for _, _, res in done.get((group, env, rw), [])), "metric")
+        metric = metrics[(group, env)] or next(
+            (res["metric"] for rw in rewards for _, _, res in done.get((group, env, rw), [])), "metric")
         lines += [f"## {group}: `{env}`", "",
                   f"| reward | seeds | {metric} (final) | convergence iteration | mean over training | alignment accuracy | SEMI r^p (raw, mean) | wall time per run |",
                   "|---|---|---|---|---|---|---|---|"]
         fig, ax = plt.subplots(figsize=(7, 4))
         for reward in rewards:
             runs = done.get((group, env, reward), [])
-            sums = [summarize_run(rows, res["metric"]) for _, rows, res in runs]  # from the rows: today's definitions
+            sums = [summarize_run(rows, metric) for _, rows, _ in runs]  # from the rows: today's definitions
             acc = [s.get("alignment_accuracy", math.nan) for s in sums]
             chance = _finite(s.get("alignment_chance", math.nan) for s in sums)
             acc_text = _mean_std(acc) + (f" (chance {np.mean(chance):.2g})" if chance else "")

@@ -45,6 +45,7 @@ name = "extrinsic"
 envs = ["SEMI/Paddle-AV-v0"]
 rewards = ["none"]
 extrinsic_coef = 1.0
+metric = "extrinsic_return"
 """
 
 
@@ -56,6 +57,7 @@ def test_load_campaign_expands_the_grid_seed_major_with_group_options(tmp_path: 
         "intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1", "extrinsic/SEMI-Paddle-AV-v0/none/s1"]
     by_id = {r.run_id: r.config for r in campaign.runs}
     assert by_id["extrinsic/SEMI-Paddle-AV-v0/none/s1"].extrinsic_coef == 1.0
+    assert {r.metric for r in campaign.runs} == {None, "extrinsic_return"}
     assert by_id["intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"].extrinsic_coef == 0.0
     assert by_id["intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"].steps == 4096
     assert Path(by_id["intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"].out) == tmp_path / "out/intrinsic/SEMI-Paddle-AV-v0/semi-pa/s1"
