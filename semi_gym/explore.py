@@ -2,7 +2,8 @@
 
 The main job of the project. It builds the env (``gym.make`` on a ``SEMI/`` id or any id), the
 reward from a string spec (``"semi-pa"``, ``"semi-p"``, ``"icm"``, ``"rnd"``, ``"disagreement"``,
-``"semi-pa+disagreement"``, ``"0.5*icm+semi-p"``, ...) through :func:`build_reward`, wraps the
+``"semi-pa+disagreement"``, ``"0.5*icm+semi-p"``, ...; ``"none"``: PPO on the env's reward alone;
+``"random"``: a uniform random policy, no training) through :func:`build_reward`, wraps the
 vector env as ``VecIntrinsicReward(VecMonitor(DummyVecEnv))`` and trains PPO with
 :class:`semi_reward.sb3.MultiModalExtractor` (per-modality encoders, modality dropout, Eq. 3) and
 :class:`semi_reward.sb3.PolicySyncCallback` (the agent's lagged policy as SEMI's pi_r).
@@ -26,6 +27,8 @@ the previous update. Files written to ``--out``:
 ``reward.pt``       the reward model with its normalizer (``wrapper.save``)
 ``config.json``     the full configuration of the run
 ``sb3/``            SB3's own logs (``progress.csv``; TensorBoard with ``--tensorboard``)
+``checkpoint/``     with ``--checkpoint-every N``: the latest checkpoint; ``--resume``
+                    continues from it exactly (:mod:`semi_gym.checkpoint`)
 ==================  ================================================================
 
 Run ``semi-explore --help`` for the options; with no arguments it runs the small default
