@@ -53,6 +53,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import threading
@@ -201,8 +202,6 @@ def run_one(config: ExploreConfig) -> dict[str, Any]:
                "wall_s_this_process": round(time.perf_counter() - t0, 1),
                "time_s": result.rows[-1]["time_s"] if result.rows else 0.0, "versions": _versions()}
     (out / "result.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
-    import shutil
-
     shutil.rmtree(out / "checkpoint", ignore_errors=True)  # finished: the checkpoint has done its job
     return payload
 
