@@ -130,6 +130,10 @@ def load_campaign(path: str | os.PathLike, out: str | os.PathLike | None = None,
             ``semi-explore`` does not have, or a run configuration ``semi-explore`` would refuse.
     """
     path = Path(path)
+    if not path.is_file():
+        shipped = sorted(p.name for p in (Path(__file__).resolve().parents[1] / "benchmarks" / "campaigns").glob("*.toml"))
+        raise ValueError(f"no campaign file {str(path)!r}. Fix: pass a TOML file"
+                         + (f", e.g. benchmarks/campaigns/{shipped[0]} (shipped: {shipped})" if shipped else "") + ".")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:

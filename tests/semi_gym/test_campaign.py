@@ -77,6 +77,14 @@ def test_load_campaign_refuses_bad_files_naming_the_problem(tmp_path: Path, text
         load_campaign(_write(tmp_path, text), tmp_path / "out")
 
 
+def test_a_missing_campaign_file_names_the_shipped_ones(tmp_path: Path, capsys) -> None:
+    assert main([str(tmp_path / "nope.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "no campaign file" in err and "table1-fetchpush.toml" in err
+    with pytest.raises(ValueError, match="no campaign file .*Fix: pass a TOML file, e.g. benchmarks/campaigns/"):
+        load_campaign(tmp_path / "nope.toml")
+
+
 def test_summarize_run_final_and_convergence_iteration() -> None:
     ramp = [{"timesteps": float(i), "m": float(min(i, 10)) / 10} for i in range(20)]
     s = summarize_run(ramp, "m")
