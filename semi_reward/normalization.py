@@ -20,6 +20,16 @@ Which statistic (``statistic=``):
   on the spread of the returns says little (all envs start alike), so while fewer than
   ``warmup`` returns (default 64) have been seen its divisor is ``max(std, |mean|)``.
 
+A calm start (``settle``, default 1,000 updates; ``restart_ratio``, default 10): a reward that is
+near zero for its first steps (SEMI's on the silent, identical first frames of a game: ``r^p`` is
+exactly 0 and ``r^a`` about 1e-6) builds a statistic near zero, and dividing the first real reward
+by it would multiply it by hundreds (measured on Paddle: 391 at step 37 against a median of 1.01).
+So while the statistic has taken in fewer than ``settle`` updates, a batch that would normalize to
+more than ``restart_ratio`` discards what came before it: the statistic, the returns and their step
+counts restart from that batch, whose rewards then normalize to at most ``sqrt(num_envs)``. After
+``settle`` updates the statistic is trusted, and a reward far above it (a rare event) passes
+unchanged. ``restart_ratio=None`` turns this off.
+
 Statistics are exact running moments (Chan et al. parallel update, float64), starting empty;
 the divisor is floored at ``epsilon``. ``clip`` (default ``None``) optionally clips the
 normalized reward to ``[-clip, clip]``. Envs masked out of a step (the fake transition of a
@@ -39,6 +49,10 @@ Example:
     >>> steady = RewardNormalizer(num_envs=1, gamma=0.9)
     >>> [round(float(steady(np.array([3.0]))[0]), 6) for _ in range(3)]   # a constant reward stays 1
     [1.0, 1.0, 1.0]
+    >>> calm = RewardNormalizer(num_envs=1, gamma=0.9)
+    >>> _ = [calm(np.array([1e-6])) for _ in range(30)]
+    >>> round(float(calm(np.array([5.0]))[0]), 6)    # the first real reward: no burst
+    1.0
 """
 
 from __future__ import annotations
@@ -95,22 +109,31 @@ class RewardNormalizer:
         clip: optional clip of the normalized reward.
         warmup: ``statistic="std"``: returns seen before the divisor is the plain std.
         statistic: ``"rms"`` (default) or ``"std"`` (see the module docstring).
+        restart_ratio: during the first ``settle`` updates, a batch whose normalized reward would
+            exceed this restarts the statistic from that batch (``None``: never).
+        settle: updates after which the statistic is trusted and never restarts.
     """
 
     def __init__(self, num_envs: int = 1, gamma: float = 0.99, epsilon: float = 1e-8, clip: float | None = None,
-                 warmup: int = 64, statistic: str = "rms"):
+                 warmup: int = 64, statistic: str = "rms", restart_ratio: float | None = 10.0,
+                 settle: int = 1000):
         if not 0.0 <= gamma < 1.0:
             raise ValueError(f"normalization gamma must lie in [0, 1), got {gamma!r}")
         if statistic not in STATISTICS:
             raise ValueError(f"statistic must be one of {STATISTICS}, got {statistic!r}")
         if clip is not None and not (np.isfinite(clip) and clip > 0):
             raise ValueError(f"clip must be a finite number > 0 (or None for no clipping), got {clip!r}")
+        if restart_ratio is not None and not (np.isfinite(restart_ratio) and restart_ratio > 1):
+            raise ValueError(f"restart_ratio must be a finite number > 1 (or None: never restart), got {restart_ratio!r}")
         self.statistic = statistic
         self.num_envs = int(num_envs)
         self.gamma = float(gamma)
         self.epsilon = float(epsilon)
         self.clip = clip
         self.warmup = int(warmup)
+        self.restart_ratio = restart_ratio
+        self.settle = int(settle)
+        self.updates = 0  # updates since the statistic last (re)started
         self.returns = np.zeros(self.num_envs, dtype=np.float64)
         self.steps = np.zeros(self.num_envs, dtype=np.int64)  # rewards each env's return has taken in
         self.rms = RunningMeanStd()
@@ -132,20 +155,32 @@ class RewardNormalizer:
         r = np.asarray(rewards, dtype=np.float64).reshape(self.num_envs)
         m = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(self.num_envs)
         if update and m.any():
-            self.returns[m] = self.gamma * self.returns[m] + r[m]
-            self.steps[m] += 1
-            if self.statistic == "rms":  # bias-corrected: a young return has not built up yet
-                self.rms.update(self.returns[m] / (1.0 - self.gamma ** np.minimum(self.steps[m], 10**6)))
-            else:
-                self.rms.update(self.returns[m])
+            self._update(r, m)
+            if (self.restart_ratio is not None and self.updates <= self.settle
+                    and np.abs(r[m]).max() > self.restart_ratio * self.scale):
+                # the statistic so far describes a stream near zero, not this reward: start it here
+                self.rms = RunningMeanStd()
+                self.returns[:] = 0.0
+                self.steps[:] = 0
+                self.updates = 0
+                self._update(r, m)
         out = np.where(m, r / self.scale, 0.0)
         if self.clip is not None:
             out = np.clip(out, -self.clip, self.clip)
         return out.astype(np.float32)
 
+    def _update(self, r: np.ndarray, m: np.ndarray) -> None:
+        self.returns[m] = self.gamma * self.returns[m] + r[m]
+        self.steps[m] += 1
+        self.updates += 1
+        if self.statistic == "rms":  # bias-corrected: a young return has not built up yet
+            self.rms.update(self.returns[m] / (1.0 - self.gamma ** np.minimum(self.steps[m], 10**6)))
+        else:
+            self.rms.update(self.returns[m])
+
     def state_dict(self) -> dict:
         return {"returns": self.returns.copy(), "steps": self.steps.copy(), "rms": self.rms.state_dict(),
-                "gamma": self.gamma, "statistic": self.statistic}
+                "gamma": self.gamma, "statistic": self.statistic, "updates": self.updates}
 
     def load_state_dict(self, state: Mapping) -> None:
         """Restore; saved for a different number of envs, the std is kept and returns restart at 0."""
@@ -156,3 +191,4 @@ class RewardNormalizer:
         # files from before the step count: their returns are taken as built up
         steps = np.asarray(state.get("steps", np.full(returns.shape, 10**6)), dtype=np.int64)
         self.steps = steps.copy() if same else np.zeros(self.num_envs, np.int64)
+        self.updates = int(state.get("updates", self.settle + 1))  # files without it: a settled statistic

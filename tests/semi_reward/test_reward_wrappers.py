@@ -67,7 +67,7 @@ def assert_real_transitions(pairs):
                                                     min_size=1, max_size=40), statistic=st.sampled_from(["rms", "std"]))
 def test_normalizer_forward_filter_by_hand(gamma, rewards, statistic):
     r = np.array(rewards)
-    norm = RewardNormalizer(2, gamma, statistic=statistic)
+    norm = RewardNormalizer(2, gamma, statistic=statistic, restart_ratio=None)
     returns, seen, corrected = np.zeros(2), [], []
     for t, row in enumerate(r, start=1):
         out = norm(row)
@@ -93,6 +93,51 @@ def test_normalizer_keeps_a_constant_reward_constant(level):
         outs["std"].append(float(std(r).mean()))
     np.testing.assert_allclose(outs["rms"], 1.0, rtol=1e-6)
     assert np.mean(outs["std"][-100:]) > 1.3 * np.mean(outs["std"][1000:1100])  # RND's std drifts upward
+
+
+@given(quiet=st.floats(0.0, 1e-4), steps=st.integers(1, 300), loud=st.floats(0.1, 100.0),
+       num_envs=st.integers(1, 8), statistic=st.sampled_from(["rms", "std"]))
+def test_normalizer_starts_calm_after_a_quiet_start(quiet, steps, loud, num_envs, statistic):
+    """A reward near zero for its first steps, then a real one: no burst (was 391x on Paddle)."""
+    norm = RewardNormalizer(num_envs, 0.99, statistic=statistic)
+    for _ in range(steps):
+        norm(np.full(num_envs, quiet))
+    first = np.zeros(num_envs)
+    first[0] = loud
+    assert norm(first).max() <= max(norm.restart_ratio, np.sqrt(num_envs)) + 1e-4
+    unchecked = RewardNormalizer(num_envs, 0.99, statistic=statistic, restart_ratio=None)
+    for _ in range(steps):
+        unchecked(np.full(num_envs, quiet))
+    assert quiet > loud / 1e3 or steps < 5 or unchecked(first).max() > 10  # the harm the restart prevents
+
+
+def test_normalizer_settled_statistic_keeps_rare_events():
+    """After ``settle`` updates a reward far above the statistic is a rare event, not a restart."""
+    norm = RewardNormalizer(1, 0.99, settle=100)
+    for _ in range(200):
+        norm(np.array([1.0]))
+    assert norm(np.array([50.0]))[0] > 40
+    state = norm.state_dict()
+    again = RewardNormalizer(1, 0.99, settle=100)
+    again.load_state_dict(state)
+    assert again.updates == norm.updates and again(np.array([50.0]))[0] > 30
+    with pytest.raises(ValueError, match="restart_ratio"):
+        RewardNormalizer(1, restart_ratio=0.5)
+
+
+def test_readme_example_normalized_reward_has_no_early_spike():
+    """The README's loop (SEMI(PA) at its defaults, clip=None) on Paddle: max <= 20x the median of steps 300-600."""
+    import semi_envs  # noqa: F401  (the test's env, not the library's: semi_reward never imports it)
+    from semi_reward import SEMI, VectorIntrinsicRewardWrapper
+
+    envs = gym.make_vec("SEMI/Paddle-AV-v0", num_envs=4)
+    envs = VectorIntrinsicRewardWrapper(envs, SEMI(envs.single_observation_space, envs.single_action_space,
+                                                    metadata=envs.metadata, seed=0))
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    out = np.array([envs.step(envs.action_space.sample())[1] for _ in range(600)])
+    envs.close()
+    assert out.max() <= 20 * np.median(out[300:600]), (out.max(), np.median(out[300:600]))
 
 
 def test_normalizer_mask_and_frozen():
