@@ -22,6 +22,10 @@ Event flags (of the transition's **new** observation, the one the rewards score)
 comparison                  flagged steps vs the others
 ==========================  ==========================================================================
 ``interaction``             Fetch: a gripper finger touched an object during the step (``info``)
+``object moved``            Fetch: an object lies 2 cm or more (table plane) from where the episode
+                            placed it (``info["object_moved"]``)
+``after touch``             Fetch: any step from the episode's first touch on (``info["episode_interaction"]``)
+``gripper out of view``     Fetch: the gripper's grip site projects outside the image (``info["gripper_in_view"]``)
 ``audible vs silent``       the new audio window is not exactly silent, vs silent steps
 ``event:<name>``            an arcade game's event of that type happened in the step (``info``)
 ``incongruent vs congruent``  among steps with a sounded event (audible, or made silent by the knob):
@@ -58,7 +62,7 @@ import numpy as np
 
 from semi_gym.outputs import write_csv
 
-__all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe"]
+__all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe", "view_footprint"]
 
 QUICK = {"train_steps": 768, "heldout_steps": 256, "num_envs": 4}
 
@@ -222,6 +226,12 @@ def _record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int,
 
     if "interaction" in info:
         put("interaction", info["interaction"])
+    if "episode_interaction" in info:
+        put("after touch", info["episode_interaction"])
+    if "object_moved" in info:
+        put("object moved", info["object_moved"])
+    if "gripper_in_view" in info:
+        put("gripper out of view", ~np.asarray(info["gripper_in_view"], bool))
     if "incongruent" in info:
         put("incongruent", info["incongruent"])
     events = info.get("events")
@@ -260,8 +270,9 @@ def comparisons(flags: Mapping[str, np.ndarray], min_count: int = 10) -> dict[st
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     n = len(next(iter(flags.values()))) if flags else 0
     everything = np.ones(n, bool)
-    if "interaction" in flags:
-        out["interaction"] = (flags["interaction"], everything)
+    for name in ("interaction", "object moved", "after touch", "gripper out of view"):
+        if name in flags:
+            out[name] = (flags[name], everything)
     if "audible" in flags:
         out["audible vs silent"] = (flags["audible"], everything)
     for name, mask in flags.items():
@@ -358,6 +369,31 @@ def _alignment(reward: Any, nxt: Mapping[str, np.ndarray]) -> dict[str, float]:
     return out
 
 
+def view_footprint(env_id: str, env_kwargs: Mapping[str, Any] | None = None, resets: int = 100,
+                   seed: int = 0) -> dict[str, float]:
+    """Fetch ids: what the observation camera shows at reset, averaged over ``resets`` seeded resets.
+
+    ``object_pixels`` (visible pixels of the goal object), ``object_occluded`` and
+    ``goal_occluded`` (shares of resets with less than half of it visible), from
+    :meth:`semi_envs.fetch.rgbd.FetchRGBDEnv.view_report`; ``{}`` for other ids.
+    """
+    import gymnasium as gym
+
+    import semi_envs  # noqa: F401
+
+    env = gym.make(env_id, **dict(env_kwargs or {}))
+    try:
+        if not hasattr(env.unwrapped, "view_report"):
+            return {}
+        reports = []
+        for i in range(resets):
+            env.reset(seed=seed + i)
+            reports.append(env.unwrapped.view_report())
+    finally:
+        env.close()
+    return {k: float(np.mean([r[k] for r in reports])) for k in ("object_pixels", "object_occluded", "goal_occluded")}
+
+
 def probe_one(config: ProbeConfig, spec: str, seed: int, train: Rollout, heldout: Rollout, env_meta: Mapping,
               spaces_: tuple[Any, Any]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Train one reward on ``train`` and measure it on ``heldout``: ``(comparison rows, run row)``."""
@@ -377,7 +413,8 @@ def probe_one(config: ProbeConfig, spec: str, seed: int, train: Rollout, heldout
     updates = sum(term.num_updates for _, _, term in reward.terms())
     run = {"env": config.env, "reward": spec, "seed": seed, "train_transitions": int(train.valid.sum()),
            "heldout_transitions": int(heldout.valid.sum()), "gradient_steps": int(updates),
-           "train_seconds": round(train_s, 2), "score_seconds": round(score_s, 2), **_alignment(reward, nxt)}
+           "train_seconds": round(train_s, 2), "score_seconds": round(score_s, 2),
+           "train_ms_per_step": round(1e3 * train_s / max(1, int(train.valid.sum())), 3), **_alignment(reward, nxt)}
     rows = [{"env": config.env, "reward": spec, "seed": seed, **r} for r in compare(scores, flags, sounds)]
     return rows, run
 
@@ -400,8 +437,10 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
     probe.close()
     rows: list[dict[str, Any]] = []
     runs: list[dict[str, Any]] = []
+    view = view_footprint(config.env, config.env_kwargs)
     for seed in config.seeds:
         data: tuple[Rollout, Rollout] | None = None
+        collect_ms = float("nan")
         for spec in config.rewards:
             part = out / "parts" / f"s{seed}_{spec.replace('*', 'x').replace('+', '_')}.json"
             if part.exists():
@@ -417,9 +456,11 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
                 if config.frame_stack > 1:
                     rollout = rollout.stacked(config.frame_stack)
                 data = rollout.split(-(-config.train_steps // config.num_envs))
+                collect_ms = 1e3 * (time.perf_counter() - start) / max(1, int(rollout.valid.sum()))
                 echo(f"[probe] {config.env} seed {seed}: collected {rollout.valid.sum()} transitions "
                      f"in {time.perf_counter() - start:.1f} s")
             r, run = probe_one(config, spec, seed, *data, env_meta, spaces_)
+            run.update(env_ms_per_step=round(collect_ms, 3), **view)
             part.write_text(json.dumps({"rows": r, "run": run}, indent=1))
             rows += r
             runs.append(run)

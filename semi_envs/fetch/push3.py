@@ -49,6 +49,7 @@ _MIN_OBJECT_DIST = 0.08
 class FetchPush3Sim(ContactSensingMixin, MujocoFetchPushEnv):
     """``FetchPush-v4`` physics with two extra blocks (``object1``, ``object2``)."""
 
+    task = "push3"
     object_names = ("object0", "object1", "object2")
 
     def _edit_spec(self, spec: mujoco.MjSpec) -> None:

@@ -85,6 +85,8 @@ OUT_OF_VIEW_BODIES: dict[str, tuple[str, ...]] = {
     ),
 }
 OUT_OF_VIEW_BODIES["semi_slide_camera"] = OUT_OF_VIEW_BODIES["external_camera_0"]
+for _table_camera in ("semi_table_camera", "semi_top_camera"):  # they frame the gripper box only
+    OUT_OF_VIEW_BODIES[_table_camera] = OUT_OF_VIEW_BODIES["external_camera_0"]
 
 #: Sites hidden in the render copy (never meant to be seen; the goal site ``target0`` stays).
 _HIDDEN_SITE_PREFIXES = ("robot0:grip", "object")
@@ -370,8 +372,11 @@ class RGBDRenderer:
         z = self._zbuf[::-1].astype(np.float64)
         return rgb, (self._d / (z + self._c)).astype(np.float32)
 
-    def segmentation(self, data: mujoco.MjData) -> np.ndarray:
-        """Return ``(H, W)`` int32 geom ids per pixel (-1 where no geom), for visibility checks."""
+    def segmentation(self, data: mujoco.MjData, sites: bool = False) -> np.ndarray:
+        """Return ``(H, W)`` int32 geom ids per pixel (-1 where no geom), for visibility checks.
+
+        With ``sites=True`` a pixel where a site is drawn reads ``model.ngeom + site id``.
+        """
         flags = self._scn.flags.copy()
         self._scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
         self._scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
@@ -388,6 +393,8 @@ class RGBDRenderer:
             g = self._scn.geoms[i]
             if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
                 table[g.segid + 1] = g.objid
+            elif sites and g.objtype == mujoco.mjtObj.mjOBJ_SITE:
+                table[g.segid + 1] = self.model.ngeom + g.objid
         seg = np.where(seg <= ngeom, seg, 0)
         return table[seg]
 

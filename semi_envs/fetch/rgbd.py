@@ -15,8 +15,8 @@ Example:
     ((64, 64, 3), dtype('uint8'), (64, 64, 1), dtype('float32'))
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     >>> sorted(info)  # doctest: +NORMALIZE_WHITESPACE
-    ['episode_interaction', 'episode_interaction_per_object', 'interaction',
-     'interaction_per_object', 'is_success']
+    ['episode_interaction', 'episode_interaction_per_object', 'gripper_in_view', 'interaction',
+     'interaction_per_object', 'is_success', 'object_moved']
     >>> env.unwrapped.metadata["modalities"]
     {'rgb': 'image', 'depth': 'depth'}
     >>> env.close()
@@ -48,8 +48,9 @@ from semi_envs.fetch.tasks import (  # noqa: E402
     FetchReachSim,
     FetchSlideSim,
 )
+from semi_envs.fetch.view import GRIPPER_BOXES, TABLE_CAMERAS, camera_pose, hull_pixels, project  # noqa: E402
 
-__all__ = ["DEPTH_UNITS", "TASKS", "FetchRGBDEnv", "GoalMethods", "InteractionRate"]
+__all__ = ["DEFAULT_CAMERAS", "DEPTH_UNITS", "MOVED_DISTANCE", "TASKS", "FetchRGBDEnv", "GoalMethods", "InteractionRate"]
 
 #: Task name -> gymnasium-robotics simulation (with contact sensors).
 TASKS: dict[str, type] = {
@@ -59,6 +60,18 @@ TASKS: dict[str, type] = {
     "slide": FetchSlideSim,
     "push3": FetchPush3Sim,
 }
+
+#: Task -> its default observation camera (see ``camera`` in :class:`FetchRGBDEnv`).
+DEFAULT_CAMERAS: dict[str, str] = {
+    "reach": "semi_table_camera",
+    "push": "semi_table_camera",
+    "pick_and_place": "semi_table_camera",
+    "push3": "semi_table_camera",
+    "slide": "semi_slide_camera",
+}
+
+#: ``info["object_moved"]``: an object this far (metres, in the table plane) from its spawn.
+MOVED_DISTANCE = 0.02
 
 #: Accepted ``depth_units``: metres, millimetres, or the working range mapped to [0, 1].
 DEPTH_UNITS: tuple[str, ...] = ("m", "mm", "normalized")
@@ -144,6 +157,8 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
     | `interaction_per_object` | bool array, one entry per object (`object0` first: the goal object) |
     | `episode_interaction` | `True` once any touch happened since the last reset (read it at episode end) |
     | `episode_interaction_per_object` | the same per object |
+    | `object_moved` | `True` if an object lies at least 2 cm (:data:`MOVED_DISTANCE`, in the table plane) from where the episode placed it (Reach: always False) |
+    | `gripper_in_view` | `True` if the gripper's grip site projects inside the observation image |
 
     Touches are read from MuJoCo contact sensors after every one of the 20 physics substeps of a
     step (states 1..20 of the step; state 0 is the previous step's last), so a touch shorter than a
@@ -154,13 +169,23 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         reward_type: ``"sparse"`` or ``"dense"``.
         image_size: ``int`` or ``(height, width)`` of the observation images. Default 64 (the
             scene is geometry-bound, so 84 costs little more; see benchmarks/RESULTS.md).
-        camera: a camera of the scene. The default (``None``) is ``"external_camera_0"``, which
-            looks down at the table and sees gripper, object(s) and goal, except for Slide, whose
-            long table needs ``"semi_slide_camera"`` (added by this package; see
-            :data:`semi_envs.fetch.tasks.SLIDE_CAMERA`). ``head_camera_rgb``,
-            ``gripper_camera_rgb`` and ``lidar`` exist but do not see the object. The fast renderer
-            hides background robot parts only for these two default cameras; other cameras draw
-            the whole robot.
+        camera: a camera of the scene. The default (``None``, :data:`DEFAULT_CAMERAS`) is
+            ``"semi_table_camera"``, added by this package: it looks down at 60 degrees from the
+            far side of the table and frames the task's gripper box
+            (:mod:`semi_envs.fetch.view`), so that the block covers about 7 x 7 pixels at 64 x 64
+            and the gripper, held inside the box, never leaves the picture. Slide keeps
+            ``"semi_slide_camera"``, which sees its whole long table (see
+            :data:`semi_envs.fetch.tasks.SLIDE_CAMERA`). ``"semi_top_camera"`` frames the same box
+            from straight above. ``"external_camera_0"`` is gymnasium-robotics' view of the
+            table (the default before 0.2: the block is about 3 x 3 pixels there, and the arm can
+            leave the frame). ``head_camera_rgb``, ``gripper_camera_rgb`` and ``lidar`` exist but
+            do not see the object. The fast renderer hides background robot parts only for the
+            cameras of :data:`semi_envs.fetch.renderer.OUT_OF_VIEW_BODIES`; others draw the whole
+            robot.
+        gripper_box: clip the gripper's target to the task's box (:data:`semi_envs.fetch.view.GRIPPER_BOXES`),
+            as Meta-World clips its mocap to ``mocap_low`` / ``mocap_high``. The default
+            (``None``) clips with the cameras that frame the box (``semi_table_camera``,
+            ``semi_top_camera``) and not with the others. Slide has no box.
         depth_range: ``(near, far)`` working range in metres that depth is clipped to. The default
             ``(0.3, 3.0)`` covers table, robot and floor in view of ``external_camera_0`` (0.7 to
             1.9 m); background/sky pixels read ``far``.
@@ -208,6 +233,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         render_size: int | Sequence[int] = 480,
         render_camera: str = "free",
         fast_render: bool = True,
+        gripper_box: bool | None = None,
         **unknown: Any,
     ) -> None:
         if unknown:
@@ -215,6 +241,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
                 "task", "reward_type", "image_size", "camera", "depth_range", "depth_units",
                 "include_state", "gripper_rotation", "max_rotation", "rotation_limit",
                 "interaction_with", "render_mode", "render_size", "render_camera", "fast_render",
+                "gripper_box",
             ]  # fmt: skip
             msgs = []
             for key in unknown:
@@ -241,6 +268,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             render_size=render_size,
             render_camera=render_camera,
             fast_render=fast_render,
+            gripper_box=gripper_box,
         )
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}: use one of {list(TASKS)}.")
@@ -297,8 +325,17 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         self.interaction_with = interaction_with
         self.render_mode = render_mode
         if camera is None:
-            camera = "semi_slide_camera" if task == "slide" else "external_camera_0"
+            camera = DEFAULT_CAMERAS[task]
         self.camera = camera
+        if gripper_box is None:
+            gripper_box = camera in TABLE_CAMERAS and task in GRIPPER_BOXES
+        elif not isinstance(gripper_box, (bool, np.bool_)):
+            raise TypeError(f"gripper_box must be True, False or None, got {gripper_box!r}.")
+        if gripper_box and task not in GRIPPER_BOXES:
+            raise ValueError(f"task {task!r} has no gripper box (tasks with one: {list(GRIPPER_BOXES)}); "
+                             "pass gripper_box=False.")
+        self.gripper_box = bool(gripper_box)
+        self._box = np.array(GRIPPER_BOXES[task]) if self.gripper_box else None
         self.render_camera = render_camera
 
         self.sim = TASKS[task](reward_type=reward_type)
@@ -322,6 +359,12 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         self._yaw = 0.0
         site = "object0" if self.sim.has_object else "robot0:grip"
         self._achieved_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+        self._grip_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "robot0:grip")
+        self._camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        self._object_bodies = np.array(
+            [model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n)] for n in self.sim.object_names],
+            dtype=np.int64)
+        self._spawn_xy = np.zeros((self._n_objects, 2))
 
         lo, hi = self._depth_bounds()
         obs_spaces: dict[str, spaces.Space] = {
@@ -360,6 +403,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         sim = self.sim
         if not self.gripper_rotation:
             sim._set_action(action.astype(np.float64))
+            self._clip_to_box()
             return
         self._yaw = float(
             np.clip(
@@ -377,6 +421,52 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         sim._utils.reset_mocap2body_xpos(sim.model, sim.data)
         sim.data.mocap_pos[0] += pos
         sim.data.mocap_quat[0] = quat
+        self._clip_to_box()
+
+    def _clip_to_box(self) -> None:
+        if self._box is not None:
+            np.clip(self.sim.data.mocap_pos[0], self._box[0], self._box[1], out=self.sim.data.mocap_pos[0])
+
+    def _view_flags(self) -> dict[str, bool]:
+        """``object_moved`` and ``gripper_in_view`` of the current state."""
+        d = self.sim.data
+        moved = bool(self._n_objects) and bool(
+            np.any(np.linalg.norm(d.xpos[self._object_bodies, :2] - self._spawn_xy, axis=1) >= MOVED_DISTANCE))
+        h, w = self.image_size
+        _, inside = project(d.site_xpos[self._grip_site][None], *camera_pose(self.sim.model, d, self._camera_id), w, h)
+        return {"object_moved": moved, "gripper_in_view": bool(inside[0])}
+
+    def view_report(self) -> dict[str, float]:
+        """What the observation camera shows of the goal object and the goal in the current state.
+
+        Returns ``object_pixels`` (pixels of the observation image where ``object0`` is the front
+        surface), ``object_projected_pixels`` (pixels inside the projected silhouette of its box,
+        in front or not), ``object_occluded`` (visible on less than half of its silhouette),
+        ``goal_pixels`` and ``goal_occluded`` the same for the goal marker (a sphere), and
+        ``gripper_in_view``. Reach has no object: its object entries are 0.
+        """
+        m, d = self.sim.model, self.sim.data
+        h, w = self.image_size
+        pose = camera_pose(m, d, self._camera_id)
+        seg = self._obs_renderer.segmentation(d, sites=True)
+        out: dict[str, float] = {"gripper_in_view": float(self._view_flags()["gripper_in_view"])}
+        if self._n_objects:
+            geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, self.sim.object_names[0])
+            corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], np.float64)
+            world = d.geom_xpos[geom] + (corners * m.geom_size[geom]) @ d.geom_xmat[geom].reshape(3, 3).T
+            uv, _ = project(world, *pose, w, h)
+            visible, silhouette = int((seg == geom).sum()), hull_pixels(uv, w, h)
+        else:
+            visible = silhouette = 0
+        out.update(object_pixels=float(visible), object_projected_pixels=float(silhouette),
+                   object_occluded=float(silhouette > 0 and visible < 0.5 * silhouette))
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "target0")
+        centre, radius = d.site_xpos[site], float(m.site_size[site][0])
+        uv, _ = project(np.stack([centre, centre + radius * pose[1][:3]]), *pose, w, h)
+        disc = float(np.pi * np.sum((uv[1] - uv[0]) ** 2))
+        goal = int((seg == m.ngeom + site).sum())
+        out.update(goal_pixels=float(goal), goal_occluded=float(goal < 0.5 * min(disc, w * h)))
+        return out
 
     def _simulate(self) -> np.ndarray:
         """Run the substeps, reading the touch sensors after each; return per-object touches."""
@@ -416,12 +506,14 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         self._yaw = 0.0
         self._episode_touch = False
         self._episode_touch_obj = np.zeros(self._n_objects, dtype=bool)
+        self._spawn_xy = self.sim.data.xpos[self._object_bodies, :2].copy()
         info = {
             "is_success": self.sim._is_success(state["achieved_goal"], self.sim.goal),
             "interaction": False,
             "interaction_per_object": np.zeros(self._n_objects, dtype=bool),
             "episode_interaction": False,
             "episode_interaction_per_object": self._episode_touch_obj.copy(),
+            **self._view_flags(),
         }
         return self._observe(state), info
 
@@ -459,6 +551,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             "interaction_per_object": touched,
             "episode_interaction": self._episode_touch,
             "episode_interaction_per_object": self._episode_touch_obj.copy(),
+            **self._view_flags(),
         }
         reward = float(self.sim.compute_reward(achieved, goal, info))
         return self._observe(state), reward, False, False, info

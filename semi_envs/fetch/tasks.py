@@ -32,6 +32,8 @@ from gymnasium_robotics.envs.fetch.reach import MujocoFetchReachEnv  # noqa: E40
 from gymnasium_robotics.envs.fetch.slide import MujocoFetchSlideEnv  # noqa: E402
 from gymnasium_robotics.utils import rotations  # noqa: E402
 
+from semi_envs.fetch.view import GRIPPER_BOXES, add_table_cameras  # noqa: E402
+
 __all__ = [
     "FINGER_BODIES",
     "GRIPPER_BODIES",
@@ -53,11 +55,14 @@ class ContactSensingMixin:
     """Compile the task's XML through ``MjSpec``, add contact sensors, then set up as usual.
 
     Attributes:
+        task: the task's name; a task with a gripper box (:data:`semi_envs.fetch.view.GRIPPER_BOXES`)
+            gets the cameras of :data:`semi_envs.fetch.view.TABLE_CAMERAS` framing it.
         object_names: object geoms that count for interaction (``()`` for Reach).
         touch_parts: gripper bodies that can touch; sensor ``i * len(touch_parts) + j`` counts the
             contacts between ``touch_parts[j]`` and ``object_names[i]``.
     """
 
+    task: str = ""
     object_names: tuple[str, ...] = ("object0",)
     touch_parts: tuple[str, ...] = GRIPPER_BODIES
     fullpath: str
@@ -71,6 +76,8 @@ class ContactSensingMixin:
     def _initialize_simulation(self) -> None:
         spec = mujoco.MjSpec.from_file(self.fullpath)
         self._edit_spec(spec)
+        if self.task in GRIPPER_BOXES:
+            add_table_cameras(spec, GRIPPER_BOXES[self.task])
         for obj in self.object_names:
             for part in self.touch_parts:
                 sensor = spec.add_sensor(
@@ -173,15 +180,21 @@ class ContactSensingMixin:
 class FetchReachSim(ContactSensingMixin, MujocoFetchReachEnv):
     """``FetchReach-v4`` (no object: interaction is always False)."""
 
+    task = "reach"
+
     object_names = ()
 
 
 class FetchPushSim(ContactSensingMixin, MujocoFetchPushEnv):
     """``FetchPush-v4`` with contact sensors."""
 
+    task = "push"
+
 
 class FetchPickAndPlaceSim(ContactSensingMixin, MujocoFetchPickAndPlaceEnv):
     """``FetchPickAndPlace-v4`` with contact sensors."""
+
+    task = "pick_and_place"
 
 
 #: Camera added to the Slide scene: ``external_camera_0`` sits above the middle of Slide's long
@@ -200,6 +213,8 @@ class FetchSlideSim(ContactSensingMixin, MujocoFetchSlideEnv):
     ``semi_slide_camera`` looks from beyond the far end of the table back at the robot, so the
     gripper, the puck and every goal the task can sample are in view (checked in the tests).
     """
+
+    task = "slide"
 
     def _edit_spec(self, spec: mujoco.MjSpec) -> None:
         pos = np.array(SLIDE_CAMERA["pos"])

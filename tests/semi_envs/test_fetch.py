@@ -79,10 +79,10 @@ def test_observation_contents(push_env):
     }
     d = obs["depth"]
     assert d.min() >= 0.3 and d.max() <= 3.0
-    # The table top (under the image centre) is about 1 m from external_camera_0, the
-    # background is clipped to the far end of the working range.
-    assert 0.7 < float(np.median(d)) < 1.6
-    assert (d == 3.0).any()
+    # The table top (under the image centre) is about 1.6 m from semi_table_camera, which frames
+    # the gripper box; the floor beyond the table's edge is clipped to the far end of the range.
+    assert 1.2 < float(np.median(d)) < 2.2
+    assert d.max() > 2.2
     np.testing.assert_array_equal(obs["desired_goal"], push_env.unwrapped.goal)
 
 
@@ -109,10 +109,11 @@ def test_reset_seed_deterministic_including_images(push_env):
     assert not np.array_equal(a["desired_goal"], c["desired_goal"])
 
 
-def test_physics_identical_to_gymnasium_robotics(push_env):
+def test_physics_identical_to_gymnasium_robotics():
     import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
+    push_env = gym.make(PUSH, include_state=True, gripper_box=False)  # the box is the one change to the physics
     ref = gym.make("FetchPush-v4")
     rng = np.random.default_rng(0)
     a, _ = push_env.reset(seed=3)
@@ -127,6 +128,7 @@ def test_physics_identical_to_gymnasium_robotics(push_env):
         np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-6)
     assert ra == rb
     ref.close()
+    push_env.close()
 
 
 @pytest.mark.parametrize(
@@ -354,10 +356,10 @@ def _ground_truth_touches(env_id, seed, actions, fingers, objects):
     return flags
 
 
-def test_interaction_exact_on_scripted_touch_and_miss(push_env):
+def test_interaction_exact_on_scripted_touch_and_miss():
     fingers = ("robot0:l_gripper_finger_link", "robot0:r_gripper_finger_link")
+    env = FetchRGBDEnv("push", include_state=True, gripper_box=False)  # the ground truth runs stock physics
     for toward in (True, False):
-        env = push_env.unwrapped
         obs, _ = env.reset(seed=0)
         actions, flags, episode = [], [], []
         for _ in range(25):
@@ -377,6 +379,80 @@ def test_interaction_exact_on_scripted_touch_and_miss(push_env):
         assert episode[-1] is toward
         # episode_interaction is the running OR of the per-step flags
         assert episode == list(np.logical_or.accumulate(flags))
+    env.close()
+
+
+# ---------------------------------------------------------------- the view: box, flags, footprint
+
+
+def _push_into_block(env: FetchRGBDEnv, obs: dict, steps: int) -> list[dict]:
+    """Drive the fingers into the block's centre in the table plane, step after step; the infos."""
+    infos = []
+    for _ in range(steps):
+        obj, grip = obs["observation"][3:6], obs["observation"][:3]
+        act = np.zeros(4, np.float32)
+        act[:2] = np.clip((obj - grip)[:2] * 10.0, -1, 1)
+        obs, _, _, _, info = env.step(act)
+        infos.append(info)
+    return infos
+
+
+def test_object_moved_after_a_push_and_not_for_an_untouched_block():
+    env = FetchRGBDEnv("push", include_state=True)
+    obs, info = env.reset(seed=1)
+    assert info["object_moved"] is False
+    for _ in range(10):  # straight up: nothing touches the block
+        obs, _, _, _, info = env.step(np.array([0, 0, 1, 0], np.float32))
+        assert info["object_moved"] is False and not info["interaction"]
+    obs, info = env.reset(seed=1)
+    infos = _push_into_block(env, obs, 40)
+    assert any(i["interaction"] for i in infos)
+    assert infos[-1]["object_moved"] is True
+    first_moved = next(t for t, i in enumerate(infos) if i["object_moved"])
+    assert any(i["interaction"] for i in infos[: first_moved + 1])  # it moved because it was pushed
+    env.close()
+
+
+def test_gripper_box_keeps_the_gripper_in_view():
+    rng = np.random.default_rng(0)
+    boxed = FetchRGBDEnv("push", include_state=True)
+    loose = FetchRGBDEnv("push", include_state=True, gripper_box=False)
+    assert boxed.gripper_box and not loose.gripper_box
+    low, high = (np.array(v) for v in semi_envs.fetch.view.GRIPPER_BOXES["push"])
+    left = []
+    for env in (boxed, loose):
+        env.reset(seed=0)
+        out = 0
+        for t in range(150):  # saturated pushes toward every wall and corner, then random
+            act = np.sign(rng.uniform(-1, 1, 4)).astype(np.float32) if t % 50 < 40 else rng.uniform(-1, 1, 4).astype(np.float32)
+            for _ in range(3):
+                obs, _, _, _, info = env.step(act)
+                out += not info["gripper_in_view"]
+                if env is boxed:
+                    assert np.all(env.sim.data.mocap_pos[0] >= low - 1e-9) and np.all(env.sim.data.mocap_pos[0] <= high + 1e-9)
+        left.append(out)
+    assert left[0] == 0 and left[1] > 20  # without the box the arm leaves this camera's frame
+    boxed.close()
+    loose.close()
+
+
+def test_view_report_footprint_from_projection_and_mask():
+    env = FetchRGBDEnv("push")
+    pixels, ratios = [], []
+    for seed in range(100):
+        env.reset(seed=seed)
+        r = env.view_report()
+        pixels.append(r["object_pixels"])
+        # the visible mask never exceeds the projected silhouette (but for the pixels along its edge)
+        assert r["object_pixels"] <= 1.15 * r["object_projected_pixels"] + 4
+        ratios.append(r["object_pixels"] / max(1.0, r["object_projected_pixels"]))
+    assert np.mean(pixels) >= 36  # at least 6 x 6 pixels at 64 x 64
+    assert 0.8 < np.median(ratios) < 1.15  # where nothing is in front, mask and projection agree
+    env.close()
+    old = FetchRGBDEnv("push", camera="external_camera_0")
+    old.reset(seed=0)
+    assert old.view_report()["object_pixels"] < 0.6 * np.mean(pixels) and not old.gripper_box
+    old.close()
 
 
 def test_interaction_per_object_push3(push3_env):
