@@ -90,6 +90,7 @@ class ExploreConfig:
     learning_rate: float = 3e-4
     gamma: float = 0.99
     ent_coef: float = 0.01
+    normalize_advantage: bool = True
     intrinsic_coef: float = 1.0
     extrinsic_coef: float = 0.0
     feature_dim: int = 128
@@ -264,6 +265,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         learning_rate=config.learning_rate,
         gamma=config.gamma,
         ent_coef=config.ent_coef,
+        normalize_advantage=config.normalize_advantage,
         policy_kwargs=multimodal_policy_kwargs(modalities, feature_dim=config.feature_dim,
                                                modality_dropout=config.modality_dropout),
         seed=config.seed,
@@ -444,6 +446,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", dest="learning_rate", type=float, default=d.learning_rate, help="PPO learning rate")
     p.add_argument("--gamma", type=float, default=d.gamma, help="discount of PPO and of the reward normalizer")
     p.add_argument("--ent-coef", type=float, default=d.ent_coef, help="PPO entropy bonus")
+    p.add_argument("--normalize-advantage", action=argparse.BooleanOptionalAction, default=d.normalize_advantage,
+                   help="PPO divides each minibatch's advantages by their std")
     p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef,
                    help="weight of the normalized intrinsic reward (>= 0)")
     p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef,

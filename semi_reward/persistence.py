@@ -30,12 +30,15 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import os
 import pickle
+import tempfile
 import zipfile
 from collections.abc import Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -101,11 +104,42 @@ def state_digest(state: Any) -> str:
 
 
 def write_file(path: str | os.PathLike, kind: str, state: Mapping) -> None:
-    """``torch.save`` ``state`` to ``path`` with its kind tag and checksum."""
+    """``torch.save`` ``state`` to ``path`` with its kind tag and checksum, atomically.
+
+    The file is written to a temporary file beside ``path`` and renamed into place, so a write
+    that fails halfway (a full disk, a kill) leaves the previous file at ``path`` as it was, and
+    no temporary file behind.
+
+    Raises:
+        IsADirectoryError: ``path`` is a folder.
+        PermissionError: the folder of ``path`` is not writable.
+        FileNotFoundError: the folder of ``path`` does not exist.
+    """
     if kind not in KINDS:
         raise ValueError(f"unknown file kind {kind!r}; one of {sorted(KINDS)}")
-    torch.save({"semi_reward_file": kind, "file_format": FILE_FORMAT, "sha256": state_digest(state),
-                "state": state}, path)
+    target = Path(path)
+    if target.is_dir():
+        raise IsADirectoryError(f"cannot save to {str(target)!r}: it is a folder. Fix: name a file, e.g. "
+                                f"{str(target / 'reward.pt')!r}.")
+    folder = target.parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"cannot save to {str(target)!r}: the folder {str(folder)!r} does not exist. "
+                                "Fix: create it first, or save elsewhere.")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"cannot save to {str(target)!r}: the folder {str(folder)!r} is not writable. "
+                              "Fix: save to a folder you can write to.")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save({"semi_reward_file": kind, "file_format": FILE_FORMAT, "sha256": state_digest(state),
+                        "state": state}, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
 
 
 def file_kind_of(obj: Any) -> str | None:

@@ -318,3 +318,41 @@ def test_normalizer_clip_must_be_finite_and_positive(clip):
 
     with pytest.raises(ValueError, match="clip must be a finite number > 0"):
         RewardNormalizer(1, clip=clip)
+
+
+def test_a_save_that_fails_halfway_keeps_the_previous_file(tmp_path, monkeypatch):
+    """A full disk in the middle of a save: the previous checkpoint stays loadable, no temporary is left."""
+    import errno
+    import os
+
+    reward = trained()
+    path = tmp_path / "r.pt"
+    reward.save(path)
+    good = path.read_bytes()
+    real_save = torch.save
+
+    def disk_full(obj, f, *args, **kwargs):
+        real_save(obj, f, *args, **kwargs)
+        if isinstance(f, (str, os.PathLike)):  # how a save straight to the target path failed
+            with open(f, "r+b") as opened:
+                opened.truncate(100)
+        else:
+            f.truncate(100)  # what was written before the disk filled up
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        trained(seed=1).save(path)
+    with pytest.raises(OSError, match="No space left"):
+        wrapper_for(trained(seed=1)).save(path)
+    monkeypatch.setattr(torch, "save", real_save)
+    assert path.read_bytes() == good and sorted(p.name for p in tmp_path.iterdir()) == ["r.pt"]
+    IntrinsicReward.load(path)
+
+
+def test_save_to_a_folder_or_a_missing_folder_names_the_fix(tmp_path):
+    reward = trained()
+    with pytest.raises(IsADirectoryError, match="it is a folder. Fix"):
+        reward.save(tmp_path)
+    with pytest.raises(FileNotFoundError, match="does not exist. Fix"):
+        reward.save(tmp_path / "nope" / "r.pt")
