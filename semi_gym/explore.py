@@ -89,8 +89,14 @@ class ExploreConfig:
     n_epochs: int = 4
     learning_rate: float = 3e-4
     gamma: float = 0.99
-    ent_coef: float = 0.01
-    normalize_advantage: bool = True
+    # PPO on no reward is the control of every exploration experiment, so it must stay the random
+    # policy it starts as: advantages are not normalized per minibatch (on a flat reward that turns
+    # value noise into full-size policy steps, and the Gaussian's mean random-walked past the
+    # action bound to a wall), no entropy bonus (it would widen the policy with nothing to learn),
+    # and the Gaussian starts with the uniform random policy's std, 1/sqrt(3).
+    ent_coef: float = 0.0
+    normalize_advantage: bool = False
+    policy_std: float = 1.0 / math.sqrt(3.0)
     intrinsic_coef: float = 1.0
     extrinsic_coef: float = 0.0
     feature_dim: int = 128
@@ -126,6 +132,8 @@ class ExploreConfig:
             raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
         if self.vec not in ("dummy", "subproc"):
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
+        if not (math.isfinite(self.policy_std) and self.policy_std > 0):
+            raise ValueError(f"--policy-std must be a positive number, got {self.policy_std}.")
         for name in ("intrinsic_coef", "extrinsic_coef", "learning_rate", "gamma", "ent_coef"):
             if not math.isfinite(float(getattr(self, name))):
                 raise ValueError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(self, name)}.")
@@ -266,8 +274,9 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         gamma=config.gamma,
         ent_coef=config.ent_coef,
         normalize_advantage=config.normalize_advantage,
-        policy_kwargs=multimodal_policy_kwargs(modalities, feature_dim=config.feature_dim,
-                                               modality_dropout=config.modality_dropout),
+        policy_kwargs={**multimodal_policy_kwargs(modalities, feature_dim=config.feature_dim,
+                                                  modality_dropout=config.modality_dropout),
+                       "log_std_init": math.log(config.policy_std)},
         seed=config.seed,
         device=config.device,
         verbose=0,
@@ -446,8 +455,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", dest="learning_rate", type=float, default=d.learning_rate, help="PPO learning rate")
     p.add_argument("--gamma", type=float, default=d.gamma, help="discount of PPO and of the reward normalizer")
     p.add_argument("--ent-coef", type=float, default=d.ent_coef, help="PPO entropy bonus")
-    p.add_argument("--normalize-advantage", action=argparse.BooleanOptionalAction, default=d.normalize_advantage,
-                   help="PPO divides each minibatch's advantages by their std")
+    p.add_argument("--normalize-advantage", action="store_true",
+                   help="PPO divides each minibatch's advantages by their std (default off: on a flat reward that "
+                   "turns value noise into full-size policy steps; the intrinsic reward is normalized already)")
+    p.add_argument("--policy-std", type=float, default=d.policy_std,
+                   help="initial std of a Gaussian policy (default 1/sqrt(3): the uniform random policy's)")
     p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef,
                    help="weight of the normalized intrinsic reward (>= 0)")
     p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef,
