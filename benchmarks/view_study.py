@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from semi_envs.fetch.view import TABLE_CAMERAS
+
 OUT = Path(__file__).resolve().parent / "results" / "view_study"
 ENV = "SEMI/FetchPush-RGBD-v0"
 REWARDS = "semi-p,semi-pa,icm,disagreement,rnd"
@@ -97,7 +99,7 @@ def summarise() -> str:
         cam, size = name.rsplit("_", 1)
         _, runs = load(OUT / name)
         seeds = sorted({r["seed"] for r in runs})
-        box = "on" if cam in ("semi_table_camera", "semi_top_camera") else "off"
+        box = "on" if cam in TABLE_CAMERAS else "off"
         lines.append(f"| `{cam}` | {size} | {f['object_pixels']:.1f} | {f['object_occluded']:.0%} | "
                      f"{f['goal_occluded']:.0%} | {box} | {len(seeds) if runs else 'not probed'} |")
     lines += ["", "| view | px | reward | component | " + " | ".join(FLAGS) + " | alignment (chance) | train ms/step | env ms/step |",

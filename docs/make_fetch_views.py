@@ -11,7 +11,10 @@ import semi_envs  # noqa: F401
 from semi_envs.fetch import FETCH_IDS
 
 
-def main(path: Path = Path(__file__).resolve().parent / "img" / "fetch_views.png", zoom: int = 3) -> Path:
+PATH = Path(__file__).resolve().parent / "img" / "fetch_views.png"
+
+
+def main(path: Path = PATH) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -48,7 +48,14 @@ from semi_envs.fetch.tasks import (  # noqa: E402
     FetchReachSim,
     FetchSlideSim,
 )
-from semi_envs.fetch.view import GRIPPER_BOXES, TABLE_CAMERAS, camera_pose, hull_pixels, project  # noqa: E402
+from semi_envs.fetch.view import (  # noqa: E402
+    GRIPPER_BOXES,
+    TABLE_CAMERAS,
+    box_corners,
+    camera_pose,
+    hull_pixels,
+    project,
+)
 
 __all__ = ["DEFAULT_CAMERAS", "DEPTH_UNITS", "MOVED_DISTANCE", "TASKS", "FetchRGBDEnv", "GoalMethods", "InteractionRate"]
 
@@ -452,8 +459,8 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         out: dict[str, float] = {"gripper_in_view": float(self._view_flags()["gripper_in_view"])}
         if self._n_objects:
             geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, self.sim.object_names[0])
-            corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], np.float64)
-            world = d.geom_xpos[geom] + (corners * m.geom_size[geom]) @ d.geom_xmat[geom].reshape(3, 3).T
+            corners = box_corners((-m.geom_size[geom], m.geom_size[geom]))
+            world = d.geom_xpos[geom] + corners @ d.geom_xmat[geom].reshape(3, 3).T
             uv, _ = project(world, *pose, w, h)
             visible, silhouette = int((seg == geom).sum()), hull_pixels(uv, w, h)
         else:
