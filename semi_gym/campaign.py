@@ -54,6 +54,7 @@ import math
 import os
 import platform
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -66,7 +67,7 @@ from typing import Any
 import numpy as np
 import tomllib
 
-from semi_gym.explore import ExploreConfig, run_explore
+from semi_gym.explore import ExploreConfig, Interrupted, run_explore
 from semi_gym.outputs import write_csv
 
 __all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "summarize_run"]
@@ -210,11 +211,34 @@ def run_one(config: ExploreConfig) -> dict[str, Any]:
     return payload
 
 
+class CampaignInterrupted(Exception):
+    """SIGINT or SIGTERM stopped a campaign after its running runs wrote their checkpoints."""
+
+    def __init__(self, signum: int, runs: list[str]) -> None:
+        super().__init__(f"{len(runs)} running run(s) checkpointed ({', '.join(runs) or 'none'}); "
+                         "rerun the same command to resume them.")
+        self.signum = signum
+
+
+def run_status(run: Run) -> str:
+    """``done``, ``interrupted at iteration N`` (a checkpoint to resume from), ``started`` or ``todo``."""
+    out = Path(run.config.out or "")
+    if finished(run):
+        return "done"
+    if (out / "checkpoint" / "state.pt").exists():
+        with (out / "progress.csv").open() as f:
+            return f"interrupted at iteration {sum(1 for _ in f) - 1}"
+    return "started" if (out / "run.json").exists() else "todo"
+
+
 def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
     """Run every unfinished run of ``campaign``, ``jobs`` at a time; returns the ids of failed runs.
 
-    Each run is a child process (``python -m semi_gym.campaign --run CONFIG``) with one thread;
-    its lines are echoed with the run id in front, its errors go to ``<run>/error.log``.
+    Each run is a child process (``python -m semi_gym.campaign --run CONFIG``) with one thread, in
+    a session of its own; its lines are echoed with the run id in front, its errors go to
+    ``<run>/error.log``. On SIGINT or SIGTERM no new run starts, each running child is sent SIGINT
+    (it finishes its iteration and writes a checkpoint), the locks are released, and
+    :class:`CampaignInterrupted` is raised.
     """
     todo = [r for r in campaign.runs if not finished(r)]
     echo(f"campaign {campaign.name}: {len(campaign.runs)} runs, {len(campaign.runs) - len(todo)} finished, "
@@ -222,22 +246,63 @@ def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
     failed: list[str] = []
     lock = threading.Lock()
     pending = list(todo)
+    live: dict[str, subprocess.Popen] = {}
+    stopping = threading.Event()
+
+    workers = max(1, jobs)
+    remaining = [workers]
+    all_done = threading.Event()
 
     def worker() -> None:
-        while True:
-            with lock:
-                if not pending:
-                    return
-                run = pending.pop(0)
-            if not _run_child(run, echo, lock):
+        try:
+            while True:
                 with lock:
-                    failed.append(run.run_id)
+                    if not pending or stopping.is_set():
+                        return
+                    run = pending.pop(0)
+                if not _run_child(run, echo, lock, live, stopping):
+                    with lock:
+                        failed.append(run.run_id)
+        finally:
+            with lock:
+                remaining[0] -= 1
+                if remaining[0] == 0:
+                    all_done.set()
 
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(max(1, jobs))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    def wait() -> None:  # not Thread.join: a KeyboardInterrupt inside join can mark a live thread finished
+        while not all_done.wait(0.5):
+            pass
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term) if threading.current_thread() is threading.main_thread() else None
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(workers)]
+    signum = 0
+    try:
+        for t in threads:
+            t.start()
+        wait()
+    except KeyboardInterrupt:
+        signum = signal.SIGINT
+        stopping.set()
+        with lock:
+            running = dict(live)
+        echo(f"campaign {campaign.name}: stopping: {len(running)} running run(s) write a checkpoint at the end of "
+             "their iteration")
+        for proc in running.values():
+            proc.send_signal(signal.SIGINT)
+        try:
+            wait()
+        except KeyboardInterrupt:  # a second signal: the runs stop at once, keeping their last checkpoint
+            for proc in running.values():
+                proc.send_signal(signal.SIGINT)
+            wait()
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    if signum:
+        raise CampaignInterrupted(int(signum), sorted(running))
     return failed
 
 
@@ -263,7 +328,8 @@ def _claim(out: Path) -> bool:
     return False
 
 
-def _run_child(run: Run, echo: Any, lock: threading.Lock) -> bool:
+def _run_child(run: Run, echo: Any, lock: threading.Lock, live: dict[str, subprocess.Popen],
+               stopping: threading.Event) -> bool:
     out = Path(run.config.out or "")
     out.mkdir(parents=True, exist_ok=True)
     if not _claim(out):
@@ -271,12 +337,13 @@ def _run_child(run: Run, echo: Any, lock: threading.Lock) -> bool:
             echo(f"[{run.run_id}] skipped: another campaign process is running it ({out / 'run.lock'})")
         return True
     try:
-        return _run_claimed(run, out, echo, lock)
+        return _run_claimed(run, out, echo, lock, live, stopping)
     finally:
         (out / "run.lock").unlink(missing_ok=True)
 
 
-def _run_claimed(run: Run, out: Path, echo: Any, lock: threading.Lock) -> bool:
+def _run_claimed(run: Run, out: Path, echo: Any, lock: threading.Lock, live: dict[str, subprocess.Popen],
+                 stopping: threading.Event) -> bool:
     spec = out / "run.json"
     spec.write_text(json.dumps(dataclasses.asdict(run.config), indent=2) + "\n")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
@@ -284,14 +351,24 @@ def _run_claimed(run: Run, out: Path, echo: Any, lock: threading.Lock) -> bool:
     env.setdefault("MUJOCO_GL", "egl")
     t0 = time.perf_counter()
     with (out / "error.log").open("w") as err:
+        # a session of its own: a Ctrl-C reaches the campaign, which asks each run to checkpoint once
         proc = subprocess.Popen([sys.executable, "-m", "semi_gym.campaign", "--run", str(spec)], env=env,
-                                stdout=subprocess.PIPE, stderr=err, text=True, bufsize=1)
+                                stdout=subprocess.PIPE, stderr=err, text=True, bufsize=1, start_new_session=True)
+        with lock:
+            live[run.run_id] = proc
+        if stopping.is_set():  # the stop came while this child started
+            proc.send_signal(signal.SIGINT)
         assert proc.stdout is not None
         for line in proc.stdout:
             with lock:
                 echo(f"[{run.run_id}] {line.rstrip()}")
         code = proc.wait()
     with lock:
+        live.pop(run.run_id, None)
+        if code in (130, 143):
+            echo(f"[{run.run_id}] interrupted: checkpoint written; rerun resumes it")
+            (out / "error.log").unlink(missing_ok=True)
+            return True
         if code == 0:
             echo(f"[{run.run_id}] finished in {time.perf_counter() - t0:.0f} s")
             (out / "error.log").unlink(missing_ok=True)
@@ -476,7 +553,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--run"]:  # a child process: one run
         config = ExploreConfig(**json.loads(Path(argv[1]).read_text()))
-        run_one(config)
+        try:
+            run_one(config)
+        except Interrupted as stop:
+            print(f"semi-explore: {stop}", file=sys.stderr)
+            return 128 + stop.signum
+        except KeyboardInterrupt:  # a run without checkpoints (the random policy): a rerun starts it afresh
+            print("semi-explore: interrupted before a checkpoint; a rerun starts this run afresh", file=sys.stderr)
+            return 130
         return 0
     args = build_parser().parse_args(argv)
     try:
@@ -491,9 +575,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     if args.list:
         for run in campaign.runs:
-            print(f"{'done' if finished(run) else 'todo'}  {run.run_id}")
+            print(f"{run_status(run)}  {run.run_id}")
         return 0
-    failed = [] if args.report_only else execute(campaign, jobs=args.jobs)
+    try:
+        failed = [] if args.report_only else execute(campaign, jobs=args.jobs)
+    except CampaignInterrupted as stop:
+        print(f"semi-explore campaign: interrupted: {stop}", file=sys.stderr)
+        return 128 + stop.signum
     report(campaign)
     if failed:
         print(f"semi-explore campaign: {len(failed)} run(s) failed: {failed}; rerun to resume them.", file=sys.stderr)

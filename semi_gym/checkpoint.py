@@ -108,7 +108,7 @@ def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | No
     if state.get("format") != _FORMAT:
         raise ValueError(f"{folder} holds a checkpoint of format {state.get('format')!r}, this version reads "
                          f"{_FORMAT}. Fix: delete {folder} to start the run afresh.")
-    ignored = {"out", "progress", "verbose", "resume", "tensorboard"}
+    ignored = {"out", "progress", "verbose", "resume", "overwrite", "tensorboard"}
     diff = sorted(k for k in set(state["config"]) | set(config) if k not in ignored
                   and state["config"].get(k) != config.get(k))
     if diff:
@@ -174,11 +174,15 @@ class CheckpointCallback(BaseCallback):
         save: called with no arguments to write a checkpoint.
         resumed: the loaded checkpoint state when resuming, else ``None``.
         sync: the run's ``PolicySyncCallback`` or ``None``.
+        stop_requested: called at every iteration boundary; when it returns ``True`` a checkpoint
+            is written there and training stops (``stopped`` is then ``True``).
     """
 
     def __init__(self, every: int, save: Any, exploration: Any, resumed: Mapping[str, Any] | None = None,
-                 sync: Any = None) -> None:
+                 sync: Any = None, stop_requested: Any = None) -> None:
         super().__init__()
+        self.stop_requested = stop_requested or (lambda: False)
+        self.stopped = False
         self.every = int(every)
         self.save = save
         self.exploration = exploration
@@ -203,9 +207,11 @@ class CheckpointCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         done = len(self.exploration.rows)
-        if self.every and done and done % self.every == 0 and done != self._saved_at:
+        due = self.every and done and done % self.every == 0
+        self.stopped = bool(self.stop_requested())
+        if (due or self.stopped) and done != self._saved_at:
             self.save()
             self._saved_at = done
 
     def _on_step(self) -> bool:
-        return True
+        return not self.stopped  # the one step taken after a stop's checkpoint is discarded with the run

@@ -12,7 +12,7 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["check_env_kwargs", "make_vec_env"]
+__all__ = ["check_env_id", "check_env_kwargs", "make_vec_env"]
 
 
 def _register_ids(env_id: str) -> None:
@@ -45,17 +45,9 @@ def make_vec_env(env_id: str, n_envs: int, *, seed: int = 0, env_kwargs: Mapping
     Raises:
         ValueError: if the env id is not registered (the message lists close ``SEMI/`` ids).
     """
-    import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    _register_ids(env_id)
-    if ":" not in env_id and env_id not in gym.registry:
-        known = sorted(i for i in gym.registry if i.startswith("SEMI/"))
-        close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.5)
-        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-        raise ValueError(
-            f"Unknown env id {env_id!r}.{hint} Registered SEMI ids: {known}. Fix: pass --env with one of them."
-        )
+    check_env_id(env_id)
     env_kwargs = dict(env_kwargs or {})
     check_env_kwargs(env_id, env_kwargs)
     fns = [_make_env_fn(env_id, env_kwargs) for _ in range(n_envs)]
@@ -66,6 +58,20 @@ def make_vec_env(env_id: str, n_envs: int, *, seed: int = 0, env_kwargs: Mapping
         venv = _checked_make(env_id, env_kwargs, lambda: DummyVecEnv(fns))
     venv.seed(seed)
     return VecMonitor(venv)
+
+
+def check_env_id(env_id: str, flag: str = "--env") -> None:
+    """Register the ids, then raise ``ValueError`` naming close ids if ``env_id`` is not one of them."""
+    import gymnasium as gym
+
+    _register_ids(env_id)
+    if ":" not in env_id and env_id not in gym.registry:
+        known = sorted(i for i in gym.registry if i.startswith("SEMI/"))
+        close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.5)
+        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        raise ValueError(
+            f"Unknown env id {env_id!r}.{hint} Registered SEMI ids: {known}. Fix: pass {flag} with one of them."
+        )
 
 
 def _env_options(env_id: str) -> tuple[set[str], bool]:

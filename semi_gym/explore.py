@@ -27,9 +27,15 @@ the previous update. Files written to ``--out``:
 ``reward.pt``       the reward model with its normalizer (``wrapper.save``)
 ``config.json``     the full configuration of the run
 ``sb3/``            SB3's own logs (``progress.csv``; TensorBoard with ``--tensorboard``)
-``checkpoint/``     with ``--checkpoint-every N``: the latest checkpoint; ``--resume``
-                    continues from it exactly (:mod:`semi_gym.checkpoint`)
+``checkpoint/``     with ``--checkpoint-every N``, or on Ctrl-C / SIGTERM: the latest
+                    checkpoint; ``--resume`` continues from it exactly (:mod:`semi_gym.checkpoint`)
 ==================  ================================================================
+
+A folder that holds a run is never overwritten by accident: a new run into it needs
+``--overwrite`` (or another ``--out``), ``--resume`` needs a checkpoint there, and resuming a run
+that finished does nothing. On SIGINT or SIGTERM the run finishes its iteration, writes a
+checkpoint and exits with 130 or 143 and one line naming ``--resume``; a second signal stops it at
+once.
 
 Run ``semi-explore --help`` for the options; with no arguments it runs the small default
 (:data:`DEFAULT_ENV`, a few minutes on 2 CPU cores).
@@ -49,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from semi_gym.cli import json_object
 from semi_gym.envs import _env_metadata, make_vec_env
 from semi_gym.outputs import curve_figure, plot_curve, write_csv
 
@@ -57,7 +64,9 @@ __all__ = [
     "DEFAULT_REWARD",
     "ExploreConfig",
     "ExploreResult",
+    "Interrupted",
     "build_reward",
+    "check_out_dir",
     "curve_figure",
     "make_vec_env",
     "main",
@@ -119,6 +128,7 @@ class ExploreConfig:
     threads: int = 1
     checkpoint_every: int = 0
     resume: bool = False
+    overwrite: bool = False
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the bad option and the fix."""
@@ -206,6 +216,95 @@ def wrap_reward(venv: Any, reward: Any, *, intrinsic_coef: float, extrinsic_coef
     return VecIntrinsicReward(
         venv, reward, intrinsic_coef=intrinsic_coef, extrinsic_coef=extrinsic_coef, gamma=gamma
     )
+
+
+# -- the output folder and interruptions ---------------------------------------------------
+
+#: The files a run writes into its folder (``--overwrite`` removes these, and nothing else).
+RUN_FILES = ("progress.csv", "curve.png", "agent.zip", "reward.pt", "config.json")
+RUN_FOLDERS = ("sb3", "checkpoint", "checkpoint.tmp", "checkpoint.old")
+
+
+def check_out_dir(config: ExploreConfig) -> bool:
+    """Check that ``config`` may write into its folder; ``True`` if ``--resume`` finds a finished run there.
+
+    Raises:
+        ValueError: ``--resume`` without a checkpoint, or a new run into a folder that holds one
+            (without ``--overwrite``); the message names the options that differ and the fix.
+    """
+    from semi_gym.checkpoint import checkpoint_dir, load_checkpoint
+
+    out = config.out_dir()
+    saved_path = out / "config.json"
+    if config.resume:
+        if (out / "agent.zip").exists() and saved_path.exists():
+            return True
+        if load_checkpoint(out, dataclasses.asdict(config)) is None:
+            raise ValueError(f"--resume: {checkpoint_dir(out)} holds no checkpoint, so there is nothing to resume. "
+                             "Fix: drop --resume to start the run (with --overwrite if the folder holds one), "
+                             "or pass the --out of the run to resume.")
+        return False
+    if not saved_path.exists():
+        return False
+    if not config.overwrite:
+        saved = json.loads(saved_path.read_text())
+        ignored = {"out", "progress", "verbose", "resume", "overwrite", "tensorboard"}
+        diff = sorted(k for k in set(saved) | set(dataclasses.asdict(config))
+                      if k not in ignored and saved.get(k) != getattr(config, k, None))
+        differs = (f"; its options differ from these in {', '.join(f'{k} ({saved.get(k)!r} there)' for k in diff[:5])}"
+                   if diff else "")
+        raise ValueError(f"{out}/ holds a run already{differs}. Fix: --resume to continue it, --overwrite to replace "
+                         "it, or another --out.")
+    import shutil
+
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    for name in RUN_FOLDERS:
+        shutil.rmtree(out / name, ignore_errors=True)
+    return False
+
+
+class Interrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM after writing its checkpoint."""
+
+    def __init__(self, signum: int, message: str) -> None:
+        super().__init__(message)
+        self.signum = signum
+
+
+class _StopOnSignal:
+    """While active, SIGINT/SIGTERM ask the run to checkpoint and stop at the next iteration boundary.
+
+    A second signal restores the default handlers and stops the run at once (``KeyboardInterrupt``).
+    """
+
+    def __init__(self, echo: Any) -> None:
+        self.echo = echo
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopOnSignal:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.signum is not None:
+            self.__exit__()
+            raise KeyboardInterrupt
+        self.signum = signum
+        self.echo("semi-explore: stopping: a checkpoint at the end of this iteration (signal again to stop at once)")
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
 
 
 # -- the run ---------------------------------------------------------------------------------
@@ -296,17 +395,26 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
             callable(getattr(t, "set_policy", None)) for _, _, t in reward.terms()):
         sync = PolicySyncCallback(sync_every=config.sync_every, reward=reward)
         callbacks.append(sync)
-    callbacks.append(CheckpointCallback(
+    stop = _StopOnSignal(echo)
+    checkpoints = CheckpointCallback(
         config.checkpoint_every, exploration=exploration, resumed=resumed, sync=sync,
+        stop_requested=lambda: stop.signum is not None,
         save=lambda: save_checkpoint(out, model=model, env=wrapped if reward is not None else None,
-                                     recorder=recorder, exploration=exploration, sync=sync, config=settings)))
+                                     recorder=recorder, exploration=exploration, sync=sync, config=settings))
+    callbacks.append(checkpoints)
     if config.progress:
         callbacks.append(ProgressBarCallback(config.steps, initial=model.num_timesteps))
 
     echo(f"semi-explore: PPO on {config.env} with reward {config.reward!r} for {config.steps} steps "
          f"({config.n_envs} envs x {config.n_steps} steps per iteration); modalities {modalities}; output {out}/")
-    model.learn(total_timesteps=config.steps - model.num_timesteps, callback=CallbackList(callbacks),
-                reset_num_timesteps=resumed is None)
+    with stop:
+        model.learn(total_timesteps=config.steps - model.num_timesteps, callback=CallbackList(callbacks),
+                    reset_num_timesteps=resumed is None)
+    if checkpoints.stopped:
+        wrapped.close()
+        name = {2: "SIGINT", 15: "SIGTERM"}.get(int(stop.signum), f"signal {stop.signum}")
+        raise Interrupted(int(stop.signum), f"{name} at {model.num_timesteps} steps: checkpoint written to "
+                          f"{out}/checkpoint. Resume: the same command with --resume.")
 
     files = {"csv": out / "progress.csv", "png": out / "curve.png", "agent": out / "agent.zip",
              "config": out / "config.json"}
@@ -402,16 +510,6 @@ def _echo(config: ExploreConfig) -> Any:
 # -- CLI -------------------------------------------------------------------------------------
 
 
-def _json_dict(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise argparse.ArgumentTypeError(f"not valid JSON ({exc}); e.g. '{{\"image_size\": 64}}'") from exc
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("expected a JSON object, e.g. '{\"image_size\": 64}'")
-    return value
-
-
 def _modalities(text: str) -> dict[str, str]:
     out: dict[str, str] = {}
     for part in text.split(","):
@@ -471,8 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-policy-sync", dest="policy_sync", action="store_false",
                    help="let SEMI imitate the agent with its own policy head instead of using the agent's policy as pi_r "
                    "(default: the agent's policy is pi_r)")
-    p.add_argument("--env-kwargs", type=_json_dict, default={}, help="JSON object passed to gym.make, e.g. '{\"image_size\": 84}'")
-    p.add_argument("--reward-kwargs", type=_json_dict, default={}, help="JSON object passed to the reward, e.g. '{\"batch_size\": 128}'")
+    p.add_argument("--env-kwargs", type=json_object, default={}, help="JSON object passed to gym.make, e.g. '{\"image_size\": 84}'")
+    p.add_argument("--reward-kwargs", type=json_object, default={}, help="JSON object passed to the reward, e.g. '{\"batch_size\": 128}'")
     p.add_argument("--modalities", type=_modalities, default=None, help="override the env's modalities, e.g. rgb=image,depth=depth")
     p.add_argument("--vec", choices=("dummy", "subproc"), default=d.vec, help="SB3 vector env type")
     p.add_argument("--backend", choices=("sb3", "rllib"), default=d.backend,
@@ -489,6 +587,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write a checkpoint every N iterations into <out>/checkpoint (0: none)")
     p.add_argument("--resume", action="store_true",
                    help="continue from <out>/checkpoint when there is one (the run finishes as it would have uninterrupted)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run in --out (its outputs and checkpoint); without it a folder holding a run is refused")
     p.add_argument("--out", default=None, help="output folder (default runs/<env>_<reward>_s<seed>)")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar (default: a tqdm bar)")
     p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard logs to <out>/sb3 (needs the tensorboard package)")
@@ -512,10 +612,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return campaign_main(argv[1:])
     config = parse_args(argv)
     try:
+        finished = check_out_dir(config)
+        if finished:
+            print(f"semi-explore: {config.out_dir()}/ holds a finished run: nothing to resume "
+                  f"(its agent is {config.out_dir() / 'agent.zip'}).")
+            return 0
         run_explore(config)
     except (ValueError, ImportError) as exc:
         print(f"semi-explore: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as stop:
+        print(f"semi-explore: {stop}", file=sys.stderr)
+        return 128 + stop.signum
+    except KeyboardInterrupt:
+        print("semi-explore: interrupted before a checkpoint could be written; nothing to resume from this stop.",
+              file=sys.stderr)
+        return 130
     return 0
 
 

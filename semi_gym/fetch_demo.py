@@ -3,31 +3,37 @@
 Usage::
 
     semi-fetch-demo                                   # SEMI/FetchPush-RGBD-v0, 50 steps
-    semi-fetch-demo --env-id SEMI/FetchPush3-RGBD-v0 --steps 100 --size 84
+    semi-fetch-demo --env SEMI/FetchPush3-RGBD-v0 --steps 100 --image-size 84
 
-Writes ``<out>/<name>_rgbd.png`` (first frame) and ``<out>/<name>_rgbd.gif`` (every step), and
+Writes ``<out>/<name>_rgbd.png`` (first frame) and ``<out>/<name>_rgbd.gif`` (every step; RGB
+left, depth right, each labelled), by default into ``runs/fetch-demo/``, and
 prints the measured steps/s (physics + contact sensing + RGB-D rendering, one process) and the
 episode interaction rate of the random policy (:func:`semi_envs.fetch.demo.random_rollout`).
 
+Exit status 0 on success, 2 with one line naming the fix for a mistake.
+
 Example:
     >>> import tempfile
+    >>> from pathlib import Path
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     summary = main(["--steps", "3", "--size", "16", "--out", d, "--quiet"])
-    >>> summary["steps"], summary["png"].endswith("FetchPush-RGBD-v0_rgbd.png")
-    (3, True)
+    ...     rc = main(["--steps", "3", "--image-size", "16", "--out", d, "--quiet"])
+    ...     written = sorted(p.name for p in Path(d).iterdir())
+    >>> rc, written
+    (0, ['FetchPush-RGBD-v0_rgbd.gif', 'FetchPush-RGBD-v0_rgbd.png'])
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
-from PIL import Image
+import numpy as np
+from PIL import Image, ImageDraw
 
-import semi_envs  # noqa: F401  (registers the SEMI/ ids)
 from semi_envs.fetch.demo import random_rollout
+from semi_gym.envs import check_env_id
 
 __all__ = ["build_parser", "main"]
 
@@ -35,51 +41,58 @@ __all__ = ["build_parser", "main"]
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``semi-fetch-demo``."""
     parser = argparse.ArgumentParser(prog="semi-fetch-demo", description="Random rollout of a Fetch RGB-D env to PNG + GIF.")
-    parser.add_argument("--env-id", default="SEMI/FetchPush-RGBD-v0")
+    parser.add_argument("--env", default="SEMI/FetchPush-RGBD-v0", help="a SEMI/Fetch*-RGBD-v0 id")
     parser.add_argument("--steps", type=int, default=50, help="environment steps (default 50 = 1 episode)")
-    parser.add_argument("--size", type=int, default=84, help="image size in pixels")
+    parser.add_argument("--image-size", type=int, default=64, help="observation image size in pixels (the env's default)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="outputs", help="output directory")
+    parser.add_argument("--out", default="runs/fetch-demo", help="output directory")
     parser.add_argument("--quiet", action="store_true")
     return parser
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
-    """Run the demo; return a summary dict (also printed)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.steps < 1:
-        parser.error("--steps must be at least 1")
-    env = gym.make(args.env_id, image_size=args.size)
+def _labelled(frame: np.ndarray) -> Image.Image:
+    """The RGB | depth frame of :func:`random_rollout` under a band naming each half."""
+    image = Image.fromarray(frame)
+    out = Image.new("RGB", (image.width, image.height + 14), "white")
+    out.paste(image, (0, 14))
+    draw = ImageDraw.Draw(out)
+    draw.text((4, 1), "RGB", fill="black")
+    draw.text((image.width // 2 + 4, 1), "depth (near = bright)", fill="black")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the demo, write the PNG and the GIF, print what was measured (unless ``--quiet``)."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.steps < 1:
+            raise ValueError(f"--steps must be at least 1, got {args.steps}.")
+        check_env_id(args.env)
+        if not args.env.startswith("SEMI/Fetch"):
+            raise ValueError(f"{args.env} is not a Fetch id. Fix: pass --env SEMI/FetchPush-RGBD-v0 or another SEMI/Fetch*-RGBD-v0.")
+        env = gym.make(args.env, image_size=args.image_size)
+    except ValueError as exc:
+        print(f"semi-fetch-demo: error: {exc}", file=sys.stderr)
+        return 2
     try:
         result = random_rollout(env, args.steps, args.seed)
     finally:
         env.close()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    name = args.env_id.split("/")[-1]
+    name = args.env.split("/")[-1]
     png, gif = out / f"{name}_rgbd.png", out / f"{name}_rgbd.gif"
-    images = [Image.fromarray(f) for f in result.frames]
+    images = [_labelled(f) for f in result.frames]
     images[0].save(png)
     images[0].save(gif, save_all=True, append_images=images[1:], duration=40, loop=0)
-    summary = {
-        "env_id": args.env_id,
-        "steps": args.steps,
-        "size": args.size,
-        "steps_per_s": round(args.steps / result.seconds, 1),
-        "touch_steps": result.touch_steps,
-        "episodes": result.episodes,
-        "interaction_rate": result.interaction_rate,
-        "png": str(png),
-        "gif": str(gif),
-    }
     if not args.quiet:
-        print(f"{args.env_id}: {args.steps} steps at {args.size}x{args.size} in {result.seconds:.2f} s = "
-              f"{summary['steps_per_s']} steps/s (physics + contacts + RGB-D, one process); steps with a touch: "
+        size = args.image_size
+        print(f"{args.env}: {args.steps} steps at {size}x{size} in {result.seconds:.2f} s = "
+              f"{args.steps / result.seconds:.1f} steps/s (physics + contacts + RGB-D, one process); steps with a touch: "
               f"{result.touch_steps}; episodes: {result.episodes}, interaction rate: {result.interaction_rate:.2f}")
         print(f"wrote {png} and {gif} (RGB left, depth right: near = bright, {result.near:.2f}-{result.far:.2f} m)")
-    return summary
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

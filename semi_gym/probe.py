@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -60,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from semi_gym.cli import json_object
 from semi_gym.outputs import write_csv
 
 __all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe", "view_footprint"]
@@ -96,6 +98,13 @@ class ProbeConfig:
             raise ValueError("--rewards names no reward; e.g. --rewards semi-pa,icm")
         if int(self.frame_stack) < 1:
             raise ValueError(f"--frame-stack must be >= 1, got {self.frame_stack}")
+        from semi_gym.envs import check_env_id, check_env_kwargs
+        from semi_reward.registry import parse_spec
+
+        for spec in self.rewards:
+            parse_spec(spec)
+        check_env_id(self.env)
+        check_env_kwargs(self.env, self.env_kwargs)
 
     @property
     def out_dir(self) -> Path:
@@ -429,12 +438,19 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
     config.validate()
     torch.set_num_threads(config.num_threads)
     out = config.out_dir
-    (out / "parts").mkdir(parents=True, exist_ok=True)
     probe = gym.make(config.env, **config.env_kwargs)
     if config.frame_stack > 1:
         probe = gym.wrappers.FrameStackObservation(probe, config.frame_stack)
     env_meta, spaces_ = dict(probe.metadata), (probe.observation_space, probe.action_space)
     probe.close()
+    from semi_reward import make_reward
+
+    for spec in config.rewards:  # a bad --reward-kwargs fails now, before anything is trained or written
+        try:
+            make_reward(spec, *spaces_, metadata=env_meta, seed=0, **config.reward_kwargs)
+        except TypeError as exc:
+            raise ValueError(f"--reward-kwargs: {exc}") from exc
+    (out / "parts").mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     runs: list[dict[str, Any]] = []
     view = view_footprint(config.env, config.env_kwargs)
@@ -540,8 +556,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Fetch: share of episodes driven into the object by a scripted controller")
     p.add_argument("--frame-stack", type=int, default=1,
                    help="observe the last K observations of every key, as gymnasium's FrameStackObservation")
-    p.add_argument("--env-kwargs", type=json.loads, default={}, help="JSON dict for gym.make, e.g. '{\"incongruity\": 0.2}'")
-    p.add_argument("--reward-kwargs", type=json.loads, default={}, help="JSON dict for every reward, e.g. '{\"gradient_steps\": 1}'")
+    p.add_argument("--env-kwargs", type=json_object, default={}, help="JSON dict for gym.make, e.g. '{\"incongruity\": 0.2}'")
+    p.add_argument("--reward-kwargs", type=json_object, default={}, help="JSON dict for every reward, e.g. '{\"gradient_steps\": 1}'")
     p.add_argument("--out", default="", help="output folder (default runs/probe/<env>)")
     p.add_argument("--quick", action="store_true", help=f"a small profile for tests: {QUICK}")
     return p
@@ -566,10 +582,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         config = parse_args(argv)
         config.validate()
+        run_probe(config)
     except ValueError as err:
-        print(f"semi-probe: error: {err}")
+        print(f"semi-probe: error: {err}", file=sys.stderr)
         return 2
-    run_probe(config)
     print(f"[probe] wrote {config.out_dir}/probe.csv, runs.csv, probe.png")
     return 0
 

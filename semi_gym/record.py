@@ -5,23 +5,29 @@ Usage::
     semi-record SEMI/Breakout-ALE-AV-v0 runs/breakout --steps 300   # MP4 with sound (ffmpeg on PATH)
     semi-record SEMI/Paddle-AV-v0 runs/paddle --fmt gif            # GIF + WAV
 
+Exit status 0 on success, 2 with one line naming the fix for a mistake (an unknown id or
+option, a bad number).
+
 Example:
     >>> import tempfile
+    >>> from pathlib import Path
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     paths = main(["SEMI/Paddle-AV-v0", f"{d}/ep", "--steps", "3", "--fmt", "gif", "--quiet"])
-    >>> sorted(paths)
-    ['gif', 'wav']
+    ...     rc = main(["SEMI/Paddle-AV-v0", f"{d}/ep", "--steps", "3", "--fmt", "gif", "--quiet"])
+    ...     written = sorted(p.name for p in Path(d).iterdir())
+    >>> rc, written
+    (0, ['ep.gif', 'ep.wav'])
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import sys
 
 import gymnasium as gym
 
-import semi_envs  # noqa: F401  (registers the SEMI/ ids)
 from semi_envs.recording import record_episode
+from semi_gym.cli import json_object
+from semi_gym.envs import check_env_id, check_env_kwargs
 
 __all__ = ["build_parser", "main"]
 
@@ -34,14 +40,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--fmt", choices=("auto", "mp4", "gif"), default="auto")
+    parser.add_argument("--env-kwargs", type=json_object, default={}, help="JSON object passed to gym.make")
     parser.add_argument("--quiet", action="store_true", help="do not print the paths written")
     return parser
 
 
-def main(argv: list[str] | None = None) -> dict[str, Path]:
-    """``semi-record ENV_ID OUT [--steps N] [--seed S] [--fmt auto|mp4|gif]``; returns the paths written."""
+def main(argv: list[str] | None = None) -> int:
+    """``semi-record ENV_ID OUT [--steps N] [--seed S] [--fmt auto|mp4|gif] [--env-kwargs JSON]``."""
     args = build_parser().parse_args(argv)
-    env = gym.make(args.env_id, render_mode="rgb_array")
+    try:
+        if args.steps < 1:
+            raise ValueError(f"--steps must be at least 1, got {args.steps}.")
+        check_env_id(args.env_id, "ENV_ID")
+        check_env_kwargs(args.env_id, args.env_kwargs)
+        env = gym.make(args.env_id, render_mode="rgb_array", **args.env_kwargs)
+    except (ValueError, TypeError) as exc:
+        print(f"semi-record: error: {exc}", file=sys.stderr)
+        return 2
     try:
         paths = record_episode(env, args.out, max_steps=args.steps, seed=args.seed, fmt=args.fmt)
     finally:
@@ -49,8 +64,8 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     if not args.quiet:
         for kind, p in paths.items():
             print(f"{kind}: {p}")
-    return paths
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

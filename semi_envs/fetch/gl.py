@@ -36,6 +36,7 @@ __all__ = [
     "GLBackendError",
     "context_error_hint",
     "gl_context_class",
+    "import_robotics_quietly",
     "probe_gl_backend",
     "select_gl_backend",
 ]
@@ -170,3 +171,23 @@ def context_error_hint() -> str:
             "semi_envs first. " + _install_hint()
         )
     return f"MUJOCO_GL={backend!r} could not create a context. " + _install_hint()
+
+
+def import_robotics_quietly() -> None:
+    """Import ``gymnasium_robotics`` without its notice about the Adroit hand envs.
+
+    On import, gymnasium-robotics 1.2.1-1.4.2 prints a notice to stderr that the rewards of its
+    Adroit hand envs changed; this package uses none of them, and the notice would open every
+    Fetch command's output. Anything else printed during the import still reaches stderr.
+    """
+    if "gymnasium_robotics" in sys.modules:
+        return
+    import contextlib
+    import io
+
+    captured = io.StringIO()
+    with contextlib.redirect_stderr(captured):
+        import gymnasium_robotics  # noqa: F401
+    rest = [line for line in captured.getvalue().splitlines() if "AdroitHand" not in line]
+    if rest:
+        print("\n".join(rest), file=sys.stderr)

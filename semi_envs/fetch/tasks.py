@@ -20,9 +20,10 @@ Example:
 
 from __future__ import annotations
 
-from semi_envs.fetch.gl import select_gl_backend
+from semi_envs.fetch.gl import import_robotics_quietly, select_gl_backend
 
 select_gl_backend()  # before mujoco / gymnasium_robotics import mujoco
+import_robotics_quietly()
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402

@@ -688,3 +688,14 @@ def test_touch_inside_a_step_is_counted(push_env):
         assert info["interaction"] or not at_end  # a touch at the final state is always counted
         mid_step_only += int(info["interaction"] and not at_end)
     assert mid_step_only >= 2
+
+
+def test_no_adroit_notice_on_a_fetch_command():
+    """gymnasium-robotics' notice about its Adroit envs (none of ours) stays off stderr."""
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym, semi_envs; gym.make('SEMI/FetchPush-RGBD-v0').reset(seed=0)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "Adroit" not in out.stderr

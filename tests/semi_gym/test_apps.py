@@ -23,20 +23,35 @@ def test_play_without_a_display_exits_2_with_the_fix():
 
 
 def test_record_writes_a_gif_and_a_wav_of_the_steps(tmp_path, capsys):
-    paths = record.main(["SEMI/Paddle-AV-v0", str(tmp_path / "ep"), "--steps", "5", "--fmt", "gif"])
-    assert set(paths) == {"gif", "wav"} and all(p.exists() for p in paths.values())
-    with wave.open(str(paths["wav"])) as w:
+    assert record.main(["SEMI/Paddle-AV-v0", str(tmp_path / "ep"), "--steps", "5", "--fmt", "gif"]) == 0
+    gif, wav = tmp_path / "ep.gif", tmp_path / "ep.wav"
+    assert gif.exists() and wav.exists()
+    with wave.open(str(wav)) as w:
         assert w.getnframes() > 0
     printed = capsys.readouterr().out
-    assert str(paths["gif"]) in printed and str(paths["wav"]) in printed
+    assert str(gif) in printed and str(wav) in printed
 
 
-def test_fetch_demo_writes_png_and_gif_and_refuses_zero_steps(tmp_path):
-    summary = fetch_demo.main(["--steps", "2", "--size", "16", "--out", str(tmp_path), "--quiet"])
-    assert summary["steps"] == 2 and os.path.exists(summary["png"]) and os.path.exists(summary["gif"])
-    with pytest.raises(SystemExit) as exc:
-        fetch_demo.main(["--steps", "0", "--out", str(tmp_path)])
-    assert exc.value.code == 2
+def test_fetch_demo_writes_labelled_png_and_gif(tmp_path):
+    from PIL import Image
+
+    assert fetch_demo.main(["--steps", "2", "--image-size", "16", "--out", str(tmp_path), "--quiet"]) == 0
+    png = tmp_path / "FetchPush-RGBD-v0_rgbd.png"
+    assert png.exists() and (tmp_path / "FetchPush-RGBD-v0_rgbd.gif").exists()
+    image = Image.open(png)
+    assert image.size == (2 * 16 * 3, 16 * 3 + 14)  # RGB | depth, enlarged 3x, under a title band
+
+
+@pytest.mark.parametrize("script", ["semi-record", "semi-fetch-demo"])
+def test_console_scripts_exit_0_on_success_and_print_no_result(tmp_path, script):
+    """The console-script wrapper exits with main()'s value: 0, and nothing on stderr."""
+    exe = os.path.join(os.path.dirname(sys.executable), script)
+    args = {"semi-record": ["SEMI/Paddle-AV-v0", str(tmp_path / "ep"), "--steps", "3", "--fmt", "gif", "--quiet"],
+            "semi-fetch-demo": ["--steps", "2", "--image-size", "16", "--out", str(tmp_path), "--quiet"]}[script]
+    out = subprocess.run([exe, *args], capture_output=True, text=True, timeout=180,
+                         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.strip() == "" and out.stdout.strip() == ""
 
 
 @pytest.mark.parametrize("module", [record, fetch_demo], ids=lambda m: m.__name__)

@@ -271,3 +271,38 @@ def test_rows_split_semi_perceptual_reward_by_the_incongruity_knob(tmp_path: Pat
     assert all(np.isfinite(r["perceptual_congruent_event"]) for r in result.rows if r["incongruent_steps"] < 64)
     assert any(np.isfinite(r["perceptual_incongruent"]) and r["perceptual_incongruent"] > 0 for r in result.rows)
     assert "perceptual_incongruent" not in run_explore(_config(tmp_path / "plain", reward="icm")).rows[0]
+
+
+def test_ctrl_c_checkpoints_the_running_runs_frees_their_locks_and_a_rerun_resumes(tmp_path: Path) -> None:
+    path = _write(tmp_path, """
+name = "stop"
+seeds = [0]
+[defaults]
+steps = 1280
+n_envs = 2
+n_steps = 64
+reward_kwargs = {batch_size = 32, buffer_size = 256, learning_starts = 32, train_freq = 32}
+[[group]]
+name = "g"
+envs = ["SEMI/Paddle-AV-v0"]
+rewards = ["icm"]
+""")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "semi_gym", "campaign", str(path), "--out", str(out), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run = out / "g/SEMI-Paddle-AV-v0/icm/s0"
+    deadline = time.monotonic() + 300
+    while not ((run / "progress.csv").exists() and len((run / "progress.csv").read_text().splitlines()) >= 3):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 130, stderr
+    assert "interrupted: 1 running run(s) checkpointed" in stderr and "checkpoint written; rerun resumes it" in stdout
+    assert not (run / "run.lock").exists() and (run / "checkpoint" / "state.pt").exists()
+    listed = subprocess.run([*cmd, "--list"], capture_output=True, text=True, timeout=120).stdout
+    assert "interrupted at iteration" in listed and "todo" not in listed
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    assert (run / "result.json").exists()
+    assert len((run / "progress.csv").read_text().splitlines()) == 1 + 10
