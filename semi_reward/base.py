@@ -88,6 +88,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import copy
 import inspect
 import os
 from collections.abc import Iterator, Mapping
@@ -216,6 +217,9 @@ class IntrinsicReward(abc.ABC):
                 f"epoch over the transitions stored since the last round), got {train_on!r}"
             )
         self.train_on = str(train_on)
+        # Copies: wrappers above the env may rewrite its space objects in place (SB3's VecNormalize
+        # turns a Dict's uint8 Boxes into float32), while this reward keeps seeing the env's own data.
+        observation_space, action_space = copy.deepcopy(observation_space), copy.deepcopy(action_space)
         self.observation_space = observation_space
         self.action_space = action_space
         self.modalities = resolve_modalities(observation_space, modalities, metadata, self.min_modalities)

@@ -85,6 +85,7 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
+        self._check_open()
         self._actions = np.array(actions, copy=True)
         self.venv.step_async(actions)
 

@@ -191,6 +191,17 @@ class MixerAPI:
         """Load what :meth:`save` wrote into this wrapper's reward and normalizers."""
         self.mixer.load(path)
 
+    def close(self, *args: Any, **kwargs: Any) -> None:
+        """Close the env below; the wrapper then refuses to step (its reward stays readable and savable)."""
+        self._closed = True
+        super().close(*args, **kwargs)  # type: ignore[misc]
+
+    def _check_open(self) -> None:
+        if getattr(self, "_closed", False):
+            name = type(self).__name__
+            raise RuntimeError(f"{name}.step() was called after close(): the env is closed, and the reward must not "
+                               f"train on it. Fix: build a new {name} (its reward can be saved first: wrapper.save(path)).")
+
 
 class RewardMixer:
     """Scores valid transitions, mixes terms, normalizes per env, and trains the reward online.

@@ -100,6 +100,7 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
         return obs, info
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        self._check_open()
         if self._last_obs is None and self._episode_over and self._autoreset:
             return self._autoreset_step(action)
         if self._last_obs is None:

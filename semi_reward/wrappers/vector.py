@@ -91,6 +91,7 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
         return obs, infos
 
     def step(self, actions):
+        self._check_open()
         if self._last_obs is None:
             raise RuntimeError(
                 "VectorIntrinsicRewardWrapper.step() was called before reset(): the reward needs O_t. "

@@ -356,3 +356,20 @@ def test_save_to_a_folder_or_a_missing_folder_names_the_fix(tmp_path):
         reward.save(tmp_path)
     with pytest.raises(FileNotFoundError, match="does not exist. Fix"):
         reward.save(tmp_path / "nope" / "r.pt")
+
+
+def test_step_after_close_is_refused_and_trains_nothing(tmp_path):
+    """Every wrapper: after close() a step raises, and the reward has not learned from it."""
+    space = GridAV()
+    single = IntrinsicRewardWrapper(GridAV(), make_reward("icm", space.observation_space, space.action_space, seed=0))
+    vector = VectorIntrinsicRewardWrapper(gym.vector.SyncVectorEnv([GridAV, GridAV]),
+                                          make_reward("icm", space.observation_space, space.action_space, seed=0))
+    for wrapper, act in ((single, lambda w: w.action_space.sample()), (vector, lambda w: w.action_space.sample())):
+        wrapper.reset(seed=0)
+        wrapper.step(act(wrapper))
+        wrapper.close()
+        seen = wrapper.reward.num_observed
+        with pytest.raises(RuntimeError, match=r"after close\(\).*Fix: build a new"):
+            wrapper.step(act(wrapper))
+        assert wrapper.reward.num_observed == seen
+        wrapper.save(tmp_path / "after_close.pt")  # what it learned is still there

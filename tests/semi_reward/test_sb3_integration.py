@@ -391,3 +391,34 @@ def test_reward_logger_reaches_tensorboard(tmp_path):
     tags = set(acc.Tags()["scalars"])
     assert {"reward/perceptual", "reward/action", "recording/alignment_accuracy"} <= tags
     assert acc.Scalars("reward/perceptual")[-1].value == pytest.approx(1.0)
+
+
+def test_vecnormalize_above_the_reward_wrapper_leaves_the_reward_its_own_spaces():
+    """SB3's VecNormalize rewrites the env's Dict space to float32 in place; the reward sees the env's uint8 data."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from semi_reward import make_reward
+    from semi_reward.sb3 import VecIntrinsicReward
+
+    venv = _venv()
+    reward = make_reward("icm", venv.observation_space, venv.action_space, modalities=MODALITIES, seed=0)
+    wrapped = VecNormalize(VecIntrinsicReward(venv, reward))
+    wrapped.reset()
+    for _ in range(5):
+        _, r, _, _ = wrapped.step(np.array([wrapped.action_space.sample() for _ in range(2)]))
+        assert np.all(np.isfinite(r))
+    assert venv.observation_space["image"].dtype == np.float32  # what VecNormalize did to the env's space
+    assert reward.observation_space["image"].dtype == np.uint8
+
+
+def test_sb3_wrapper_refuses_to_step_after_close():
+    from semi_reward import make_reward
+    from semi_reward.sb3 import VecIntrinsicReward
+
+    venv = _venv()
+    wrapped = VecIntrinsicReward(venv, make_reward("icm", venv.observation_space, venv.action_space,
+                                                   modalities=MODALITIES, seed=0))
+    wrapped.reset()
+    wrapped.close()
+    with pytest.raises(RuntimeError, match=r"after close\(\)"):
+        wrapped.step(np.array([0, 1]))
