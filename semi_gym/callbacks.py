@@ -88,10 +88,10 @@ class EpisodeTally:
         n_eps = len(self._ep_returns) or len(self._ep_touched)
         touched = self._ep_touched and self.metric == "interaction_rate"
         row: dict[str, float] = {
-            "iteration": float(iteration),
-            "timesteps": float(timesteps),
+            "iteration": int(iteration),
+            "timesteps": int(timesteps),
             "time_s": round(time_s, 3),
-            "episodes": float(n_eps),
+            "episodes": int(n_eps),
             "interaction_rate": float(np.mean(self._ep_touched)) if touched else math.nan,
             "extrinsic_return": float(np.mean(self._ep_returns)) if self._ep_returns else math.nan,
         }

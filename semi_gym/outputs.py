@@ -30,10 +30,13 @@ def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = 
     """The figure :func:`plot_curve` writes (a matplotlib ``Figure``; close it when done).
 
     Panels against env steps: the exploration metric; the reward components (raw values before
-    normalisation, signed, on a symmetric log scale; every term's ``total`` dashed and drawn
-    first, so the components it sums stay visible on top of it); and the reward models'
-    accuracies (SEMI's alignment accuracy and its chance level) when present. Every line has
-    point markers, so a one-iteration run shows its single point.
+    normalisation: on a log scale when all are positive, else a symmetric log scale whose linear
+    band is a decade below the smallest value, so its ticks do not overlap; every term's
+    ``total`` dashed and drawn first, so the parts stay visible on top of it); and the reward
+    models' accuracies (SEMI's alignment accuracy and its chance level) when present. A
+    component's colour follows from its name alone, so the SB3 and RLlib curves of one reward
+    match. Legends sit right of the panels, clear of the data. Every line has point markers, so
+    a one-iteration run shows its single point.
     """
     import matplotlib
 
@@ -44,12 +47,13 @@ def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = 
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    comp_keys = [k for k in keys if k.startswith("reward/")]
+    comp_keys = sorted(k for k in keys if k.startswith("reward/"))
+    colours = {k: f"C{i % 10}" for i, k in enumerate(comp_keys)}  # by name, not by column order
     # totals first (underneath), the parts they sum after them
     comp_keys.sort(key=lambda k: 0 if k.rsplit("/", 1)[-1] == "total" else 1)
     acc_keys = [k for k in keys if "accuracy" in k or k.endswith("_chance")]
     panels = 2 + bool(acc_keys)
-    fig, axes = plt.subplots(panels, 1, figsize=(7, 2.6 * panels + 0.6), sharex=True)
+    fig, axes = plt.subplots(panels, 1, figsize=(9, 2.6 * panels + 0.6), sharex=True)
     ax0, ax1 = axes[0], axes[1]
     ax0.plot(steps, [r.get(metric, math.nan) for r in rows], "o-")
     ax0.set_ylabel(metric.replace("_", " "))
@@ -58,19 +62,25 @@ def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = 
         total = key.rsplit("/", 1)[-1] == "total"
         ax1.plot(steps, [r.get(key, math.nan) for r in rows], "--" if total else "-", marker="o",
                  markersize=3, linewidth=2.5 if total else 1.5, alpha=0.6 if total else 1.0, zorder=2 + z,
-                 label=key.split("/", 1)[1])
-    values = [abs(r[k]) for r in rows for k in comp_keys if k in r and math.isfinite(r[k]) and r[k] != 0]
-    if values:
-        ax1.set_yscale("symlog", linthresh=max(min(values), 1e-12))
+                 color=colours[key], label=key.split("/", 1)[1])
+    signed = [r[k] for r in rows for k in comp_keys if k in r and math.isfinite(r[k])]
+    values = [abs(v) for v in signed if v != 0]
+    if values and all(v > 0 for v in signed):
+        ax1.set_yscale("log")
+    elif values:
+        ax1.set_yscale("symlog", linthresh=max(min(values) / 10, 1e-12), linscale=0.3)
     ax1.set_ylabel("mean per step")
+    if any(k.endswith("/total") for k in comp_keys):
+        ax1.set_title("parts and total raw; intrinsic_reward is what the agent gets (normalised). total: the reward "
+                      "a term scores\n(SEMI: its parts, each divided by its running scale, then summed)", fontsize=7)
     if comp_keys:
-        ax1.legend(fontsize="x-small", ncol=2)
+        ax1.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     if acc_keys:
         for key in acc_keys:
             axes[2].plot(steps, [r.get(key, math.nan) for r in rows], "--" if key.endswith("_chance") else "-",
                          marker="o", markersize=3, label=key)
         axes[2].set_ylabel("accuracy")
-        axes[2].legend(fontsize="x-small")
+        axes[2].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     if len(steps) == 1:  # one point: give the x axis a width so the point is not on the frame
         for ax in axes:
             ax.set_xlim(steps[0] * 0.5, steps[0] * 1.5 + 1)

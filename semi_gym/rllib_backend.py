@@ -237,10 +237,10 @@ def _row(iteration: int, timesteps: int, t0: float, episodes: list[dict[str, Any
          values: Mapping[str, float], learner_results: Mapping[str, Any]) -> dict[str, float]:
     touched = [float(e["touched"]) for e in episodes if e.get("touched") is not None]
     row: dict[str, float] = {
-        "iteration": float(iteration),
-        "timesteps": float(timesteps),
+        "iteration": int(iteration),
+        "timesteps": int(timesteps),
         "time_s": round(time.perf_counter() - t0, 3),
-        "episodes": float(len(episodes)),
+        "episodes": int(len(episodes)),
         "interaction_rate": float(np.mean(touched)) if (touched and metric == "interaction_rate") else math.nan,
         "extrinsic_return": float(np.mean([e["return"] for e in episodes])) if episodes else math.nan,
     }

@@ -82,3 +82,33 @@ def test_curve_single_iteration_and_signed_extrinsic():
         assert x0 < 256 < x1 and not math.isclose(x0, x1)
     finally:
         plt.close(fig)
+
+
+def test_curve_colours_follow_the_names_and_small_values_get_a_log_axis():
+    import matplotlib.pyplot as plt
+
+    parts = {"reward/perceptual": 2.0, "reward/action": 1e-5, "reward/total": 1.5}
+    figs = [curve_figure([_row(128, **parts)], "extrinsic_return"),
+            curve_figure([_row(128, **dict(reversed(list(parts.items()))))], "extrinsic_return")]
+    colours = [{line.get_label(): line.get_color() for line in fig.axes[1].get_lines()} for fig in figs]
+    assert colours[0] == colours[1] and len(set(colours[0].values())) == 3
+    assert figs[0].axes[1].get_yscale() == "log"  # all positive: no crowded symlog ticks around 0
+    assert "total" in figs[0].axes[1].get_title()
+    signed = curve_figure([_row(128, **{**parts, "reward/extrinsic_reward": -0.5})], "extrinsic_return")
+    assert signed.axes[1].get_yscale() == "symlog"
+    for fig in (*figs, signed):
+        plt.close(fig)
+
+
+def test_progress_counts_are_written_as_integers(tmp_path):
+    import csv
+
+    from semi_gym.explore import parse_args, run_explore
+
+    out = tmp_path / "r"
+    run_explore(parse_args(["--env", "SEMI/Paddle-AV-v0", "--reward", "random", "--steps", "256", "--n-envs", "2",
+                            "--n-steps", "64", "--out", str(out), "--quiet", "--no-progress"]))
+    with (out / "progress.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["iteration"], r["timesteps"]) for r in rows] == [("1", "128"), ("2", "256")]
+    assert all(r["episodes"].isdigit() for r in rows)
