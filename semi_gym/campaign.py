@@ -386,22 +386,26 @@ def _finite(values: Iterable[float]) -> list[float]:
 
 
 def summarize_run(rows: Sequence[Mapping[str, float]], metric: str) -> dict[str, float]:
-    """``final`` (mean of the last quarter), ``convergence_iteration`` and the last alignment accuracy."""
+    """``final`` (mean of the last quarter), ``convergence_iteration`` and the last alignment accuracy.
+
+    The metric's entries are ``nan`` when no episode ended in the run (the metric is then
+    undefined); the reward's entries (alignment, r^p) are reported all the same.
+    """
     series = [float(r.get(metric, math.nan)) for r in rows]
     finite = _finite(series)
-    if not finite:
-        return {"final": math.nan, "convergence_iteration": math.nan, "iterations": float(len(rows))}
     n = len(series)
-    tail = _finite(series[n - max(1, n // 4):]) or finite[-1:]
-    final = float(np.mean(tail))
-    # trailing 3-iteration mean of the finite values, aligned to the iteration index
-    smoothed = [float(np.mean(w)) if (w := _finite(series[max(0, i - 2): i + 1])) else math.nan for i in range(n)]
-    start = next(v for v in smoothed if math.isfinite(v))
-    conv = 0
-    if final > start:
-        target = start + 0.9 * (final - start)
-        conv = next((i for i, v in enumerate(smoothed) if math.isfinite(v) and v >= target), n - 1)
-    out = {"final": final, "convergence_iteration": float(conv), "iterations": float(n), "mean": float(np.mean(finite))}
+    out = {"final": math.nan, "convergence_iteration": math.nan, "iterations": float(n), "mean": math.nan}
+    if finite:
+        tail = _finite(series[n - max(1, n // 4):]) or finite[-1:]
+        final = float(np.mean(tail))
+        # trailing 3-iteration mean of the finite values, aligned to the iteration index
+        smoothed = [float(np.mean(w)) if (w := _finite(series[max(0, i - 2): i + 1])) else math.nan for i in range(n)]
+        start = next(v for v in smoothed if math.isfinite(v))
+        conv = 0
+        if final > start:
+            target = start + 0.9 * (final - start)
+            conv = next((i for i, v in enumerate(smoothed) if math.isfinite(v) and v >= target), n - 1)
+        out.update(final=final, convergence_iteration=float(conv), mean=float(np.mean(finite)))
     perceptual = [k for k in rows[-1] if k.startswith("reward/") and k.endswith("perceptual")] if rows else []
     if perceptual:  # SEMI's raw r^p per step, before normalisation: where the incongruity knob shows
         out["perceptual"] = float(np.mean(_finite(r.get(perceptual[0], math.nan) for r in rows) or [math.nan]))
@@ -416,6 +420,11 @@ def summarize_run(rows: Sequence[Mapping[str, float]], metric: str) -> dict[str,
         if chance:
             out["alignment_chance"] = float(rows[-1][chance[0]])
     return out
+
+
+def _duration(seconds: float) -> str:
+    """``"42 s"`` under a minute, else ``"3.5 min"``."""
+    return f"{seconds:.0f} s" if seconds < 60 else f"{seconds / 60:.1f} min"
 
 
 def _read_rows(path: Path) -> list[dict[str, float]]:
@@ -457,7 +466,8 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
     summary_rows: list[dict[str, Any]] = []
     lines = [f"# Campaign `{campaign.name}`", "", campaign.description, "",
              f"Command: `semi-explore campaign {campaign.path}`; {sum(len(v) for v in done.values())} of "
-             f"{len(campaign.runs)} runs finished.", ""]
+             f"{len(campaign.runs)} runs finished. `-`: undefined (no episode ended, or the reward has no such "
+             "part).", ""]
     groups: dict[tuple[str, str], list[str]] = {}
     metrics = {(run.group, run.env): run.metric for run in campaign.runs}
     for run in campaign.runs:
@@ -486,7 +496,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
                          f"{_mean_std([s['convergence_iteration'] for s in sums])} | "
                          f"{_mean_std([s.get('mean', math.nan) for s in sums])} | {acc_text if _finite(acc) else '-'} | "
                          f"{_mean_std([s.get('perceptual', math.nan) for s in sums])} | "
-                         f"{(f'{np.mean(wall) / 60:.1f} min') if wall else '-'} |")
+                         f"{_duration(float(np.mean(wall))) if wall else '-'} |")
             summary_rows.append({"group": group, "env": env, "reward": reward, "metric": metric, "seeds": len(runs),
                                  **{f"{k}_mean": float(np.mean(_finite(s.get(k, math.nan) for s in sums)))
                                     if _finite(s.get(k, math.nan) for s in sums) else math.nan
@@ -501,6 +511,13 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize="small", ncol=2)
+        if not any(np.isfinite(line.get_ydata()).any() for line in ax.lines):
+            # no episode ended in any run (a short one): say so instead of an empty frame around 0
+            ax.set_ylim(0, 1)
+            steps = [x for line in ax.lines for x in line.get_xdata()]
+            ax.set_xlim(0, max(steps, default=1))
+            ax.text(0.5, 0.5, f"no {metric.replace('_', ' ')}: no episode ended in these runs",
+                    transform=ax.transAxes, ha="center", va="center")
         png = root / f"curves_{_slug(group)}_{_slug(env)}.png"
         fig.tight_layout()
         fig.savefig(png, dpi=100)

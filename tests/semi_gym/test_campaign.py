@@ -306,3 +306,10 @@ rewards = ["icm"]
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     assert (run / "result.json").exists()
     assert len((run / "progress.csv").read_text().splitlines()) == 1 + 10
+
+
+def test_a_run_without_a_finished_episode_still_reports_its_reward():
+    rows = [{"timesteps": 64.0, "extrinsic_return": math.nan, "semi/alignment_accuracy": 0.3,
+             "semi/alignment_chance": 0.05, "reward/perceptual": 5.0}] * 2
+    summary = summarize_run(rows, "extrinsic_return")
+    assert math.isnan(summary["final"]) and summary["alignment_accuracy"] == 0.3 and summary["perceptual"] == 5.0
