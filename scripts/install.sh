@@ -36,5 +36,5 @@ if [ "$RLLIB" = "1" ]; then
   echo "[install] done: $("$PY" -c 'import torch, gymnasium, mujoco, ray; print("torch", torch.__version__, "gymnasium", gymnasium.__version__, "mujoco", mujoco.__version__, "ray", ray.__version__)')"
   exit 0
 fi
-"$PY" -m pip install -q -e ".[all,test,lint,torchrl,skrl]"  # torchrl, skrl: their integration tests
+"$PY" -m pip install -q -e ".[all,test,lint,torchrl,skrl,tianshou]"  # torchrl, skrl, tianshou: their integration tests
 echo "[install] done: $("$PY" -c 'import torch, gymnasium, mujoco; print("torch", torch.__version__, "gymnasium", gymnasium.__version__, "mujoco", mujoco.__version__)')"

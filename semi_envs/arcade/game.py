@@ -192,7 +192,7 @@ class ArcadeGame:
         if self._bits is not None:
             self._names = np.empty(1 << len(self.events), dtype=object)
             for code in range(1 << len(self.events)):
-                self._names[code] = [e for k, e in enumerate(self.events) if code >> k & 1]
+                self._names[code] = frozenset(e for k, e in enumerate(self.events) if code >> k & 1)
         self._sound_of = [self.event_sounds.get(e, e if e in self.sounds else None) for e in self.events]
         E, L = len(self.events), self.window
         # Events that share one sound share its cap: their counts are pooled on one representative.
@@ -475,22 +475,29 @@ class ArcadeGame:
         audio = self.audio if self._hist is None else self._hist.copy()
         return {"image": image, "audio": audio}
 
-    def event_names(self, i: int) -> list[str]:
-        """Names of the events of env ``i`` in the last step (each name once, in ``events`` order)."""
+    def event_names(self, i: int) -> frozenset[str]:
+        """Names of the events of env ``i`` in the last step.
+
+        A ``frozenset``: one object whatever the number of events, so that fixed-shape buffers
+        (tianshou's, torchrl's TensorDict) can store an info dict holding it, unlike a list whose
+        length changes from step to step; ``event_counts`` holds the same as numbers.
+        """
         if not self._any_event:
-            return []
+            return frozenset()
         events = self.events
-        return [events[k] for k, c in enumerate(self.counts[i].tolist()) if c]
+        return frozenset(events[k] for k, c in enumerate(self.counts[i].tolist()) if c)
 
     def all_event_names(self) -> np.ndarray:
-        """``(B,)`` object array: each env's list of event names of the last step."""
+        """``(B,)`` object array: each env's ``frozenset`` of event names of the last step."""
         if self._bits is None:
             out = np.empty(self.num_envs, dtype=object)
             for i in range(self.num_envs):
                 out[i] = self.event_names(i)
             return out
         names = self._names[(self.counts > 0) @ self._bits]
-        return np.array([list(n) for n in names] + [None], dtype=object)[:-1]
+        out = np.empty(self.num_envs, dtype=object)
+        out[:] = names
+        return out
 
     def single_observation_space(self) -> spaces.Dict:
         """The observation space of one env."""

@@ -50,8 +50,12 @@ EVENTS: dict[str, str] = {
 }
 
 
-def _events(before: dict[str, Any], after: dict[str, Any]) -> tuple[str, ...]:
-    """The :data:`EVENTS` of a step, from its game variables before and after."""
+def _events(before: dict[str, Any], after: dict[str, Any]) -> frozenset[str]:
+    """The :data:`EVENTS` of a step, from its game variables before and after.
+
+    A ``frozenset``: one object whatever the number of events, so that fixed-shape buffers
+    (tianshou's, torchrl's) can store the info dict.
+    """
     happened = {
         "shot": after["ammo"] < before["ammo"],
         "kill": after["kills"] > before["kills"],
@@ -60,7 +64,7 @@ def _events(before: dict[str, Any], after: dict[str, Any]) -> tuple[str, ...]:
         "armor": after["armor"] > before["armor"],
         "death": bool(after["dead"]) and not before["dead"],
     }
-    return tuple(name for name in EVENTS if happened[name])
+    return frozenset(name for name in EVENTS if happened[name])
 
 
 def _check_int(name: str, value: Any, low: int, high: int) -> int:
@@ -159,8 +163,8 @@ class DoomAVEnv(gym.Env):
     `info` holds the engine's game variables after the step: `health`, `armor`, `kills`, `ammo`
     (of the selected weapon), `dead`, `position_x`, `position_y`, `position_z`, `angle`
     (degrees), `episode_tic`, and `events`: the step's game events of :data:`EVENTS`
-    (`"shot"`, `"kill"`, `"hurt"`, `"health"`, `"armor"`, `"death"`), read from the change of those
-    variables over the step (`()` at reset). ViZDoom exposes no sound events (which sound played,
+    (`"shot"`, `"kill"`, `"hurt"`, `"health"`, `"armor"`, `"death"`) as a `frozenset`, read from the
+    change of those variables over the step (empty at reset). ViZDoom exposes no sound events (which sound played,
     from where): these are the game events that come with a sound, and the audio is the only
     record of the sound itself. Heard in the same step: the shot (RMS about 0.3 against 0.1 to 0.17
     without events, random play), DefendTheCenter's and DeadlyCorridor's kills (about 0.3), a
@@ -383,7 +387,7 @@ class DoomAVEnv(gym.Env):
         for key in _INT_VARIABLES:
             info[key] = int(info[key])
         info["episode_tic"] = int(self.game.get_episode_time())
-        info["events"] = () if before is None else _events(before, info)
+        info["events"] = frozenset() if before is None else _events(before, info)
         return info
 
     # ------------------------------------------------------------------ gym API

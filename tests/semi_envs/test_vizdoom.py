@@ -334,9 +334,9 @@ def test_info_events_mark_the_shot_and_the_damage(vizdoom):
     env = gym.make(BASIC)
     try:
         _, info = env.reset(seed=21)
-        assert info["events"] == ()
+        assert info["events"] == frozenset()
         events = [env.step(3 if i == 5 else 0)[4]["events"] for i in range(10)]
-        assert events == [()] * 6 + [("shot",)] + [()] * 3  # the step after the press, as the sound
+        assert events == [set()] * 6 + [{"shot"}] + [set()] * 3  # the step after the press, as the sound
     finally:
         env.close()
     env = gym.make("SEMI/HealthGathering-VizDoom-AV-v0")

@@ -13,7 +13,7 @@ Example:
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(1)  # FIRE
     >>> info["events"]
-    ['shoot']
+    frozenset({'shoot'})
 """
 
 from __future__ import annotations

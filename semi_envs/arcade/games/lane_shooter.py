@@ -15,7 +15,7 @@ Example:
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(2)  # RIGHT: the ship starts moving
     >>> info["events"]
-    ['engine']
+    frozenset({'engine'})
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ Example:
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(1)  # FIRE
     >>> info["events"]
-    ['shot']
+    frozenset({'shot'})
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ def assert_vector_matches_singles(
             assert (
                 rew[i] == sr
                 and info["score"][i] == si["score"]
-                and list(info["events"][i]) == si["events"]
+                and info["events"][i] == si["events"]
             )
         pending = term | trunc
         episodes += int(pending.sum())

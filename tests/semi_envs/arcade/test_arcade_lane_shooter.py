@@ -40,7 +40,7 @@ def test_hum_exactly_when_moving_and_events_sound_in_their_step():
             assert reward == 0 and not game.shot[0]
         audio = obs["audio"]
         assert bool(np.abs(audio).max() > 0) == bool(sounding(game, ev)), (t, ev)
-        if ev == ["engine"]:
+        if ev == {"engine"}:
             hum_only.append(audio)
         if term or trunc:
             env.reset()
@@ -62,17 +62,17 @@ def test_standing_still_is_silent_moving_hums():
     game.alive[:] = False
     game.pos[:] = game.target[:] = 2.0
     obs, *_, info = env.step(0)
-    assert info["events"] == [] and not np.abs(obs["audio"]).any()
+    assert info["events"] == set() and not np.abs(obs["audio"]).any()
     obs, *_, info = env.step(2)
-    assert info["events"] == ["engine"] and np.abs(obs["audio"]).max() > 0
+    assert info["events"] == {"engine"} and np.abs(obs["audio"]).max() > 0
     steps = 1
     while game.pos[0] != game.target[0]:
         obs, *_, info = env.step(0)  # the hop goes on by itself, and so does the hum
-        assert info["events"] == ["engine"]
+        assert info["events"] == {"engine"}
         steps += 1
     assert game.pos[0] == 3.0 and steps >= 3
     obs, *_, info = env.step(0)
-    assert info["events"] == [] and not np.abs(obs["audio"]).any()
+    assert info["events"] == set() and not np.abs(obs["audio"]).any()
 
 
 def test_hum_is_redrawn_per_reset_and_frozen_by_fixed_level():

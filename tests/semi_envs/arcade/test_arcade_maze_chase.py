@@ -62,7 +62,7 @@ def test_pellet_eaten_scores_sounds_in_that_step_and_is_gone_from_the_screen():
             obs, _ = env.reset()
             eaten = []
             continue
-        if info["events"] == ["pellet"]:
+        if info["events"] == {"pellet"}:
             assert reward == 10
             np.testing.assert_array_equal(obs["audio"], game.bank[0, game.event_index["pellet"]])
             eaten.append(int(game.pos[0]))

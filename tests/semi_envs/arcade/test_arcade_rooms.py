@@ -121,7 +121,7 @@ def test_locked_door_buzzes_and_blocks_without_its_key():
     game.room[0] = room
     game.pos[0] = inside
     obs, reward, term, trunc, info = env.step(action)
-    assert info["events"] == ["locked"] and np.abs(obs["audio"]).max() > 0
+    assert info["events"] == {"locked"} and np.abs(obs["audio"]).max() > 0
     assert tuple(game.pos[0]) == inside and reward == 0
 
 

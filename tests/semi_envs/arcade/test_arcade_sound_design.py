@@ -108,7 +108,7 @@ def test_shared_sound_design_an_event_sounds_the_same_in_every_episode():
     heard, episodes = [], set()
     episode = 0
     for obs, _, info, counts in _play(env, 1500, seed=4):
-        if info["events"] == ["pellet"] and counts[pellet] == 1:
+        if info["events"] == {"pellet"} and counts[pellet] == 1:
             heard.append(obs["audio"].copy())
             episodes.add(episode)
         episode += game.steps.item() >= 120 or info["lives"] <= 0
@@ -241,7 +241,7 @@ def test_full_dropout_silences_every_event(env_id):
         assert not np.abs(obs["audio"]).any(), "every event sound is dropped"
         has_sound = bool(_occurrences(game, counts))
         assert info["incongruent"] is has_sound
-        assert info["events"] == [e for k, e in enumerate(game.events) if counts[k]]
+        assert info["events"] == {e for k, e in enumerate(game.events) if counts[k]}
         sounded += has_sound
     assert sounded >= 20
 
@@ -343,13 +343,13 @@ def _assert_vector_matches_singles(env_id, mode, seed, knob, n=3, steps=120, lim
                 np.testing.assert_array_equal(final["audio"], so["audio"])
                 np.testing.assert_array_equal(final["image"], so["image"])
                 assert bool(finfo["incongruent"][i]) == si["incongruent"] and finfo["_incongruent"][i]
-                assert list(finfo["events"][i]) == si["events"]
+                assert finfo["events"][i] == si["events"]
                 flagged += si["incongruent"]
                 so, si = s.reset()
             np.testing.assert_array_equal(obs["image"][i], so["image"])
             np.testing.assert_array_equal(obs["audio"][i], so["audio"])
             assert bool(info["incongruent"][i]) == si["incongruent"]
-            assert list(info["events"][i]) == si["events"]
+            assert info["events"][i] == si["events"]
             flagged += si["incongruent"]
         pending = (term | trunc) if mode == "NextStep" else np.zeros(n, bool)
         ends += int((term | trunc).sum())
@@ -407,10 +407,10 @@ def test_batched_and_scalar_mixing_are_bit_identical(data, env_id, n, step, p):
 def test_info_keys_and_types_with_the_knob_off():
     env = gym.make(MAZE)
     _, info = env.reset(seed=0)
-    assert info["incongruent"] is False and info["events"] == []
+    assert info["incongruent"] is False and info["events"] == set()
     for _ in range(50):
         _, _, _, _, info = env.step(1)
-        assert info["incongruent"] is False and isinstance(info["events"], list)
+        assert info["incongruent"] is False and isinstance(info["events"], frozenset)
     vec = gym.make_vec(MAZE, num_envs=2)
     _, infos = vec.reset(seed=0)
     _, _, _, _, infos = vec.step(np.array([1, 2]))
