@@ -75,10 +75,42 @@ def _action_output(distribution: Any, action_space: spaces.Space) -> torch.Tenso
     return mean
 
 
+def _extractor_and_head(policy: torch.nn.Module) -> tuple[Any, Callable[[torch.Tensor], torch.Tensor]]:
+    """The policy's (actor) features extractor and its action head on fused features, per SB3 policy kind.
+
+    * ``ActorCriticPolicy`` (PPO, A2C): the actor's distribution, as :func:`_action_output`;
+    * ``DQNPolicy``: a softmax of the Q-values over the actions (the greedy policy's smooth twin:
+      where the Q-values disagree across modality subsets, so does the action);
+    * ``SACPolicy``: the squashed mean action ``tanh(mu)``; ``TD3Policy`` / DDPG: the actor's
+      deterministic action. Both are in [-1, 1], the space SB3's off-policy actors act in.
+    """
+    if hasattr(policy, "mlp_extractor"):
+        action_space = policy.action_space
+
+        def actor_critic(z: torch.Tensor) -> torch.Tensor:
+            latent = policy.mlp_extractor.forward_actor(z)  # type: ignore[operator]
+            return _action_output(policy._get_action_dist_from_latent(latent), action_space)  # type: ignore[operator]
+
+        return getattr(policy, "pi_features_extractor", None), actor_critic
+    q_net = getattr(policy, "q_net", None)
+    if q_net is not None and hasattr(q_net, "q_net"):
+        return q_net.features_extractor, lambda z: torch.softmax(q_net.q_net(z), dim=-1)
+    actor = getattr(policy, "actor", None)
+    if actor is not None and hasattr(actor, "mu"):
+        if hasattr(actor, "latent_pi"):  # SAC
+            return actor.features_extractor, lambda z: torch.tanh(actor.mu(actor.latent_pi(z)))
+        return actor.features_extractor, lambda z: actor.mu(z)  # TD3 / DDPG: mu ends in tanh
+    raise TypeError(
+        f"{type(policy).__name__} is not a policy pi_r can be built from: use an SB3 ActorCriticPolicy (PPO, A2C), "
+        "DQNPolicy, SACPolicy or TD3Policy whose features extractor is a MultiModalExtractor "
+        "(policy_kwargs=semi_reward.sb3.multimodal_policy_kwargs(...))."
+    )
+
+
 def lagged_policy_fn(
     policy: torch.nn.Module, modality_keys: Sequence[str]
 ) -> Callable[[Mapping[str, torch.Tensor], torch.Tensor], torch.Tensor]:
-    """Wrap a (frozen) SB3 ``ActorCriticPolicy`` as SEMI's ``fn(obs, mask) -> actions``.
+    """Wrap a (frozen) SB3 policy as SEMI's ``fn(obs, mask) -> actions``.
 
     SEMI calls the function once per non-empty subset of modalities on the same batch; on the
     first call for a batch the per-modality features are computed once, fused for all ``2**M - 1``
@@ -86,7 +118,8 @@ def lagged_policy_fn(
     from that cache while the same, unmodified tensors come back.
 
     Args:
-        policy: An SB3 ``ActorCriticPolicy`` whose (actor) features extractor is a
+        policy: An SB3 policy (``ActorCriticPolicy`` of PPO/A2C, ``DQNPolicy``, ``SACPolicy``,
+            ``TD3Policy``) whose (actor's) features extractor is a
             :class:`~semi_reward.sb3.extractor.MultiModalExtractor`.
         modality_keys: The reward's mask order (``SEMI.modality_keys``); must be the same set of
             keys the extractor encodes.
@@ -96,9 +129,10 @@ def lagged_policy_fn(
         bool mask ``(M,)`` in ``modality_keys`` order, returning ``(B, A)``: for ``Box`` actions the
         mean action clipped to the bounds and scaled to [-1, 1] (as SEMI's own head does, so the
         action incongruity does not depend on action units), else the action probabilities
-        (``Discrete``; concatenated for ``MultiDiscrete``; ``MultiBinary``).
+        (``Discrete``; concatenated for ``MultiDiscrete``; ``MultiBinary``); for DQN the softmax
+        of the Q-values (see :func:`_extractor_and_head`).
     """
-    extractor = getattr(policy, "pi_features_extractor", None)
+    extractor, head = _extractor_and_head(policy)
     if not isinstance(extractor, MultiModalExtractor):
         raise TypeError(
             "The policy's features extractor is not a MultiModalExtractor, so pi_r cannot drop "
@@ -115,7 +149,6 @@ def lagged_policy_fn(
         )
     order = [modality_keys.index(k) for k in ext_keys]  # reward order -> extractor order
     obs_space: spaces.Dict = policy.observation_space  # type: ignore[assignment]
-    action_space = policy.action_space
     device = next(policy.parameters()).device
     subsets = subset_masks(len(modality_keys))  # every mask SEMI will ask for, in reward order
     cache: dict[str, Any] = {"inputs": None, "versions": None, "outputs": None}
@@ -139,8 +172,7 @@ def lagged_policy_fn(
             b = stacked.shape[0]
             # Eq. 3 for every subset at once, then the actor heads on one (S*B, F) batch.
             z = torch.cat([fuse(stacked, m.to(stacked.device)[order]) for m in subsets], dim=0)
-            dist = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(z))  # type: ignore[operator]
-            out = _action_output(dist, action_space).reshape(len(subsets), b, -1)
+            out = head(z).reshape(len(subsets), b, -1)
             cache.update(inputs=inputs, versions=versions,
                          outputs={tuple(m.tolist()): out[i] for i, m in enumerate(subsets)})
         return cache["outputs"]
@@ -204,12 +236,16 @@ class PolicySyncCallback(BaseCallback):
         """Copy the current policy parameters into pi_r now."""
         policy = self.model.policy
         if self._copy is None:
-            optimizer = getattr(policy, "optimizer", None)
-            policy.optimizer = None  # do not deep-copy Adam's state
+            # do not deep-copy Adam's state: the policy's optimizer, and SAC's / TD3's actor and critic ones
+            holders = [m for m in (policy, *policy.children()) if getattr(m, "optimizer", None) is not None]
+            saved = [m.optimizer for m in holders]
+            for m in holders:
+                m.optimizer = None
             try:
                 self._copy = copy.deepcopy(policy)
             finally:
-                policy.optimizer = optimizer
+                for m, optimizer in zip(holders, saved, strict=True):
+                    m.optimizer = optimizer
             self._copy.requires_grad_(False)
             self._copy.set_training_mode(False)  # type: ignore[operator]
             for target in self._targets:

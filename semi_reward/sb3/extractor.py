@@ -33,6 +33,7 @@ reward model) sees them: ``uint8``-valued HWC images. :func:`multimodal_policy_k
 from __future__ import annotations
 
 import contextlib
+import copy
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
@@ -253,25 +254,39 @@ def multimodal_policy_kwargs(
     feature_dim: int = 128,
     modality_dropout: float = 0.25,
     net_arch: Any = None,
+    algorithm: str = "ppo",
     **extra: Any,
 ) -> dict[str, Any]:
     """``policy_kwargs`` for SB3's ``MultiInputPolicy`` with :class:`MultiModalExtractor`.
 
     Sets ``normalize_images=False`` (the extractor wants 0-255 images) and, unless given, the
-    paper's 4-layer MLP (three hidden layers of 256 plus the output layer) for actor and critic.
+    paper's 4-layer MLP (three hidden layers of 256 plus the output layer) in the ``net_arch``
+    shape ``algorithm``'s policy takes: ``dict(pi, vf)`` for PPO and A2C, one list for DQN's
+    Q-network, ``dict(pi, qf)`` for SAC, TD3 and DDPG.
 
     Args:
         modalities: Forwarded to the extractor (pass ``env.metadata["modalities"]``).
         feature_dim: Feature size per modality and after fusion.
         modality_dropout: See :class:`MultiModalExtractor`.
-        net_arch: SB3 ``net_arch``; default ``dict(pi=[256, 256, 256], vf=[256, 256, 256])``.
+        net_arch: SB3 ``net_arch``; default: the paper's MLP for ``algorithm``.
+        algorithm: ``"ppo"`` (default), ``"a2c"``, ``"dqn"``, ``"sac"``, ``"td3"`` or ``"ddpg"``.
         **extra: Other policy keyword arguments, passed through.
 
     Example:
         >>> kw = multimodal_policy_kwargs({"rgb": "image", "depth": "depth"}, feature_dim=64)
-        >>> kw["features_extractor_class"].__name__, kw["normalize_images"]
-        ('MultiModalExtractor', False)
+        >>> kw["features_extractor_class"].__name__, kw["normalize_images"], sorted(kw["net_arch"])
+        ('MultiModalExtractor', False, ['pi', 'vf'])
+        >>> multimodal_policy_kwargs(algorithm="dqn")["net_arch"], sorted(multimodal_policy_kwargs(algorithm="sac")["net_arch"])
+        ([256, 256, 256], ['pi', 'qf'])
     """
+    hidden = [256, 256, 256]
+    defaults = {"ppo": {"pi": hidden, "vf": hidden}, "a2c": {"pi": hidden, "vf": hidden}, "dqn": hidden,
+                "sac": {"pi": hidden, "qf": hidden}, "td3": {"pi": hidden, "qf": hidden},
+                "ddpg": {"pi": hidden, "qf": hidden}}
+    key = str(algorithm).lower()
+    if key not in defaults:
+        raise ValueError(f"unknown algorithm {algorithm!r} for multimodal_policy_kwargs; use one of {sorted(defaults)} "
+                         "(or pass net_arch= yourself).")
     return {
         "features_extractor_class": MultiModalExtractor,
         "features_extractor_kwargs": {
@@ -281,6 +296,6 @@ def multimodal_policy_kwargs(
             "normalized_images": False,
         },
         "normalize_images": False,
-        "net_arch": net_arch if net_arch is not None else {"pi": [256, 256, 256], "vf": [256, 256, 256]},
+        "net_arch": net_arch if net_arch is not None else copy.deepcopy(defaults[key]),
         **extra,
     }

@@ -422,3 +422,36 @@ def test_sb3_wrapper_refuses_to_step_after_close():
     wrapped.close()
     with pytest.raises(RuntimeError, match=r"after close\(\)"):
         wrapped.step(np.array([0, 1]))
+
+
+@pytest.mark.parametrize("algo", ["dqn", "sac"])
+def test_off_policy_agents_with_the_extractor_and_the_lagged_policy(algo):
+    """DQN (pi_r: softmax of Q) and SAC (pi_r: tanh of the actor's mean) with the project's extractor."""
+    from stable_baselines3 import DQN, SAC
+
+    from semi_reward import make_reward
+    from semi_reward.sb3 import VecIntrinsicReward
+
+    venv = _venv(continuous=algo == "sac")
+    reward = make_reward("semi-pa", venv.observation_space, venv.action_space, modalities=MODALITIES, seed=0,
+                         feature_dim=16, batch_size=32, learning_starts=32, train_freq=32)
+    wrapped = VecIntrinsicReward(venv, reward)
+    cls = {"dqn": DQN, "sac": SAC}[algo]
+    kw = {"learning_starts": 32, "buffer_size": 512, "batch_size": 32, "seed": 0, "device": "cpu"}
+    model = cls("MultiInputPolicy", wrapped, policy_kwargs=multimodal_policy_kwargs(
+        MODALITIES, feature_dim=16, net_arch=None, algorithm=algo), **kw)
+    sync = PolicySyncCallback(sync_every=64)
+    model.learn(200, callback=sync)
+    assert sync.n_syncs >= 3
+    obs = {k: torch.as_tensor(v) for k, v in _raw_batch(6).items()}
+    fn = reward.policy
+    outs = [fn(obs, torch.tensor(m)) for m in ([True, True], [True, False], [False, True])]
+    if algo == "dqn":
+        assert outs[0].shape == (6, 3) and torch.allclose(outs[0].sum(-1), torch.ones(6), atol=1e-5)
+    else:
+        assert outs[0].shape == (6, 2) and outs[0].abs().max() <= 1.0
+    assert not torch.allclose(outs[1], outs[2])  # the modality subsets give different actions: r^a is not 0
+    scores = reward.score(_raw_batch(6), np.zeros((6, *venv.action_space.shape), venv.action_space.dtype)
+                          if algo == "sac" else np.zeros(6, np.int64), _raw_batch(6, seed=7))
+    assert np.all(scores["action"] > 0)
+    wrapped.close()
