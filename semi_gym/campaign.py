@@ -68,7 +68,7 @@ import numpy as np
 import tomllib
 
 from semi_gym.explore import ExploreConfig, Interrupted, run_explore
-from semi_gym.outputs import write_csv
+from semi_gym.outputs import replaced, write_csv, write_text
 
 __all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "summarize_run"]
 
@@ -206,7 +206,7 @@ def run_one(config: ExploreConfig) -> dict[str, Any]:
     payload = {"config": dataclasses.asdict(config), "metric": result.metric, "summary": summary,
                "wall_s_this_process": round(time.perf_counter() - t0, 1),
                "time_s": result.rows[-1]["time_s"] if result.rows else 0.0, "versions": _versions()}
-    (out / "result.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    write_text(out / "result.json", json.dumps(payload, indent=2, default=float) + "\n")
     shutil.rmtree(out / "checkpoint", ignore_errors=True)  # finished: the checkpoint has done its job
     return payload
 
@@ -345,7 +345,7 @@ def _run_child(run: Run, echo: Any, lock: threading.Lock, live: dict[str, subpro
 def _run_claimed(run: Run, out: Path, echo: Any, lock: threading.Lock, live: dict[str, subprocess.Popen],
                  stopping: threading.Event) -> bool:
     spec = out / "run.json"
-    spec.write_text(json.dumps(dataclasses.asdict(run.config), indent=2) + "\n")
+    write_text(spec, json.dumps(dataclasses.asdict(run.config), indent=2) + "\n")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
            "NUMBA_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
     env.setdefault("MUJOCO_GL", "egl")
@@ -520,13 +520,14 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
                     transform=ax.transAxes, ha="center", va="center")
         png = root / f"curves_{_slug(group)}_{_slug(env)}.png"
         fig.tight_layout()
-        fig.savefig(png, dpi=100)
+        with replaced(png) as tmp:
+            fig.savefig(tmp, dpi=100)
         plt.close(fig)
         files[f"png:{group}:{env}"] = png
         lines += ["", f"![{group} {env}]({png.name})", ""]
     versions = next((res["versions"] for v in done.values() for _, _, res in v), _versions())
     lines += ["Versions and machine: " + ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
-    files["report"].write_text("\n".join(lines))
+    write_text(files["report"], "\n".join(lines))
     write_csv(files["summary"], summary_rows)
     echo(f"campaign {campaign.name}: wrote {', '.join(str(p) for p in files.values())}")
     return files

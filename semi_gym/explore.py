@@ -57,7 +57,7 @@ import numpy as np
 
 from semi_gym.cli import json_object
 from semi_gym.envs import _env_metadata, make_vec_env
-from semi_gym.outputs import curve_figure, plot_curve, write_csv
+from semi_gym.outputs import curve_figure, plot_curve, replaced, write_csv, write_text
 
 __all__ = [
     "DEFAULT_ENV",
@@ -360,7 +360,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         raise
     # only now, with env and reward built, is anything written
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(settings, indent=2) + "\n")
+    write_text(out / "config.json", json.dumps(settings, indent=2) + "\n")
 
     rollout = config.n_envs * config.n_steps
     model = PPO(
@@ -420,7 +420,8 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
              "config": out / "config.json"}
     rows = exploration.rows
     plot_curve(rows, exploration.metric, files["png"], title=f"{config.env} - {config.reward}")
-    model.save(files["agent"])
+    with replaced(files["agent"]) as tmp:
+        model.save(tmp)
     if reward is not None:
         files["reward"] = out / "reward.pt"
         wrapped.save(files["reward"])
@@ -442,7 +443,7 @@ def run_random_policy(config: ExploreConfig) -> ExploreResult:
     venv = make_vec_env(config.env, config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs, vec=config.vec)
     out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=2) + "\n")
+    write_text(out / "config.json", json.dumps(dataclasses.asdict(config), indent=2) + "\n")
     venv.action_space.seed(config.seed)
     tally = EpisodeTally(venv.num_envs)
     rows: list[dict[str, float]] = []

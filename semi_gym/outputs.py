@@ -1,29 +1,61 @@
-"""The files a run writes besides its models: the progress table and the curve figure."""
+"""The files a run writes besides its models: the progress table and the curve figure.
+
+Every file goes through :func:`replaced`: written to a temporary file beside its target and
+renamed into place, so a reader never sees half a file and a failed write (a full disk, a kill)
+leaves the previous file as it was, with no temporary file behind.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["curve_figure", "plot_curve", "write_csv"]
+__all__ = ["curve_figure", "plot_curve", "replaced", "write_csv", "write_text"]
+
+
+@contextlib.contextmanager
+def replaced(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary path beside ``path`` (same suffix) to write to; renamed onto ``path`` if the block succeeds.
+
+    Example:
+        >>> import tempfile
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     with replaced(Path(d) / "a.txt") as tmp:
+        ...         _ = tmp.write_text("new")
+        ...     sorted(p.name for p in Path(d).iterdir())
+        ['a.txt']
+    """
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.tmp{target.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through :func:`replaced`."""
+    with replaced(path) as tmp:
+        tmp.write_text(text)
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     """Write ``rows`` (dicts; the columns in order of first appearance, ``nan`` as an empty cell)
-    to ``path`` through a temporary file, so a reader never sees half a table."""
+    to ``path`` through :func:`replaced`."""
     columns: list[str] = []
     for row in rows:
         columns += [k for k in row if k not in columns]
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
+    with replaced(path) as tmp, tmp.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns, restval="")
         writer.writeheader()
         for row in rows:
             writer.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()})
-    tmp.replace(path)
 
 
 def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = "") -> Any:
@@ -96,6 +128,7 @@ def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, tit
     import matplotlib.pyplot as plt
 
     fig = curve_figure(rows, metric, title)
-    fig.savefig(path, dpi=100)
+    with replaced(path) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
     return path

@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from semi_gym.cli import json_object
-from semi_gym.outputs import write_csv
+from semi_gym.outputs import replaced, write_csv, write_text
 
 __all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe", "view_footprint"]
 
@@ -477,13 +477,13 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
                      f"in {time.perf_counter() - start:.1f} s")
             r, run = probe_one(config, spec, seed, *data, env_meta, spaces_)
             run.update(env_ms_per_step=round(collect_ms, 3), **view)
-            part.write_text(json.dumps({"rows": r, "run": run}, indent=1))
+            write_text(part, json.dumps({"rows": r, "run": run}, indent=1))
             rows += r
             runs.append(run)
             echo(_summary_line(run, r))
     write_csv(out / "probe.csv", rows)
     write_csv(out / "runs.csv", runs)
-    (out / "probe.json").write_text(json.dumps({"config": asdict(config), "runs": runs, "rows": rows}, indent=1))
+    write_text(out / "probe.json", json.dumps({"config": asdict(config), "runs": runs, "rows": rows}, indent=1))
     plot_probe(rows, runs, out / "probe.png", title=config.env)
     return {"rows": rows, "runs": runs, "out": out}
 
@@ -536,7 +536,8 @@ def plot_probe(rows: Sequence[Mapping[str, Any]], runs: Sequence[Mapping[str, An
     axes[0][0].set_ylabel("AUC: flagged steps score higher (> 0.5)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with replaced(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
 

@@ -41,7 +41,7 @@ import numpy as np
 
 from semi_gym.envs import _checked_make, _register_ids, check_env_kwargs
 from semi_gym.explore import ExploreConfig, ExploreResult, _echo
-from semi_gym.outputs import plot_curve, write_csv
+from semi_gym.outputs import plot_curve, write_csv, write_text
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
            "init_local_ray", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
@@ -283,7 +283,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
     register_env(ENV_NAME, make_env)
     out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(dataclasses.asdict(config), indent=2) + "\n")
+    write_text(out / "config.json", json.dumps(dataclasses.asdict(config), indent=2) + "\n")
     iterations = math.ceil(config.steps / rollout)
     echo(f"semi-explore: RLlib PPO on {config.env} with reward {config.reward!r} for {iterations} iterations of "
          f"{rollout} steps ({runners} env runners x {per_runner} envs x {config.n_steps} steps); output {out}/")

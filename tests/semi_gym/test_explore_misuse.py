@@ -112,3 +112,22 @@ def test_progress_counts_are_written_as_integers(tmp_path):
         rows = list(csv.DictReader(f))
     assert [(r["iteration"], r["timesteps"]) for r in rows] == [("1", "128"), ("2", "256")]
     assert all(r["episodes"].isdigit() for r in rows)
+
+
+def test_a_failed_write_leaves_the_previous_file_and_no_temporary(tmp_path):
+    from semi_gym.outputs import write_csv, write_text
+
+    text, table = tmp_path / "config.json", tmp_path / "progress.csv"
+    write_text(text, "old")
+    write_csv(table, [{"a": 1}])
+    with pytest.raises(TypeError):
+        write_text(text, None)  # fails inside the write
+    with pytest.raises(ValueError):
+        write_csv(table, [{"a": 1}, {"a": float("nan"), "b": object.__new__(_Unwritable)}])
+    assert text.read_text() == "old" and table.read_text().splitlines() == ["a", "1"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json", "progress.csv"]
+
+
+class _Unwritable:
+    def __str__(self) -> str:
+        raise ValueError("cannot be written")
