@@ -65,7 +65,7 @@ def test_probe_quick_writes_tables_and_resumes(tmp_path, capsys):
 @pytest.mark.parametrize("bad", [["--num-envs", "0"], ["--scripted", "2"], ["--rewards", ","]])
 def test_probe_bad_options_exit_2(bad, capsys):
     assert main(["--quick", *bad]) == 2
-    assert "error" in capsys.readouterr().out
+    assert "error" in capsys.readouterr().err  # on stderr, as every command
 
 
 def test_stacked_rollout_matches_frame_stack_observation():
