@@ -9,7 +9,10 @@ every reward of the paper beside SEMI, in stages that fit a 2-core machine:
    block: their footprint is reported, their probe would measure nothing);
 2. seeds 1 and 2 for the two best views (the highest mean AUC of SEMI(P) r^p and SEMI(PA) total
    on ``object moved`` and ``after touch``);
-3. 84 and 96 px for the best view.
+3. 84 and 96 px for the best view;
+4. SEMI's knobs at the best view, 64 px, seed 0, SEMI(P) and SEMI(PA) only (:data:`KNOBS`: the
+   action term's weight, the contrastive temperature, the feature size, two stacked frames so
+   that the block's motion is in one observation).
 
 Each probe writes ``benchmarks/results/view_study/<camera>_<size>/`` and skips what it finished
 before, so a rerun resumes. ``--summary-only`` re-tabulates into ``summary.md``: per view the
@@ -17,7 +20,7 @@ block's footprint and how often block and goal are occluded (100 resets), the gr
 option, each reward's AUC on the three object flags (mean and std over seeds), SEMI's held-out
 alignment against chance, and the cost per step (env, and each reward's training).
 
-    python benchmarks/view_study.py --stage 1      # then 2, then 3 (each uses the summary so far)
+    python benchmarks/view_study.py --stage 1      # then 2, 3, 4 (each uses the summary so far)
     python benchmarks/view_study.py --summary-only
 """
 
@@ -40,18 +43,27 @@ REWARDS = "semi-p,semi-pa,icm,disagreement,rnd"
 SEEING = ("semi_table_camera", "semi_top_camera", "external_camera_0")
 BLIND = ("head_camera_rgb", "gripper_camera_rgb")
 FLAGS = ("object moved", "after touch", "interaction")
+#: stage 4: name -> extra semi-probe arguments (defaults: action_weight 1, temperature 0.1, feature_dim 128)
+KNOBS: dict[str, list[str]] = {
+    "action_weight4": ["--reward-kwargs", '{"action_weight": 4.0}'],
+    "temperature0.05": ["--reward-kwargs", '{"temperature": 0.05}'],
+    "temperature0.3": ["--reward-kwargs", '{"temperature": 0.3}'],
+    "feature256": ["--reward-kwargs", '{"feature_dim": 256}'],
+    "stack2": ["--frame-stack", "2"],
+}
 
 
-def folder(camera: str, size: int) -> Path:
-    return OUT / f"{camera}_{size}"
+def folder(camera: str, size: int, knob: str = "") -> Path:
+    return OUT / (f"{camera}_{size}" + (f"_{knob}" if knob else ""))
 
 
-def probe(camera: str, size: int, seeds: list[int], steps: tuple[int, int] = (10_000, 2_000)) -> None:
-    """One ``semi-probe`` process (one torch thread) for a view; it resumes its own parts."""
-    cmd = [sys.executable, "-m", "semi_gym.probe", "--env", ENV, "--rewards", REWARDS, "--scripted", "0.3",
+def probe(camera: str, size: int, seeds: list[int], steps: tuple[int, int] = (10_000, 2_000), knob: str = "",
+          rewards: str = REWARDS) -> None:
+    """One ``semi-probe`` process (one torch thread) for a view (and knob); it resumes its own parts."""
+    cmd = [sys.executable, "-m", "semi_gym.probe", "--env", ENV, "--rewards", rewards, "--scripted", "0.3",
            "--train-steps", str(steps[0]), "--heldout-steps", str(steps[1]),
            "--seeds", *map(str, seeds), "--env-kwargs", json.dumps({"camera": camera, "image_size": size}),
-           "--out", str(folder(camera, size))]
+           "--out", str(folder(camera, size, knob)), *KNOBS.get(knob, [])]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     print("$", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, env=env)
@@ -108,7 +120,9 @@ def summarise() -> str:
         rows, runs = load(path)
         if not rows:
             continue
-        cam, size = path.name.rsplit("_", 1)
+        knob = next((k for k in KNOBS if path.name.endswith(f"_{k}")), "")
+        cam, size = path.name.removesuffix(f"_{knob}" if knob else "").rsplit("_", 1)
+        size = f"{size} {knob}" if knob else size
         for spec in dict.fromkeys(r["reward"] for r in rows):
             mine = [r for r in rows if r["reward"] == spec]
             mr = [r for r in runs if r["reward"] == spec]
@@ -126,14 +140,15 @@ def summarise() -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--stage", type=int, choices=(1, 2, 3), default=None)
+    p.add_argument("--stage", type=int, choices=(1, 2, 3, 4), default=None)
+    p.add_argument("--knobs", nargs="*", default=list(KNOBS), help="stage 4: which of KNOBS")
     p.add_argument("--summary-only", action="store_true")
     args = p.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     feet_path = OUT / "footprints.json"
     feet = json.loads(feet_path.read_text()) if feet_path.exists() else {}
     if not args.summary_only:
-        stages = [args.stage] if args.stage else [1, 2, 3]
+        stages = [args.stage] if args.stage else [1, 2, 3, 4]
         for stage in stages:
             if stage == 1:
                 for cam in SEEING + BLIND:
@@ -150,6 +165,9 @@ def main() -> None:
                     feet.setdefault(f"{ranked[0]}_{size}", footprint(ranked[0], size))
                     feet_path.write_text(json.dumps(feet, indent=1))
                     probe(ranked[0], size, [0])
+            if stage == 4:
+                for knob in args.knobs:
+                    probe(ranked[0], 64, [0], knob=knob, rewards="semi-p,semi-pa")
     print(summarise())
 
 
