@@ -47,6 +47,8 @@ FLAGS = ("object moved", "after touch", "interaction")
 KNOBS: dict[str, list[str]] = {
     "action_weight4": ["--reward-kwargs", '{"action_weight": 4.0}'],
     "temperature0.05": ["--reward-kwargs", '{"temperature": 0.05}'],
+    "temperature0.02": ["--reward-kwargs", '{"temperature": 0.02}'],
+    "temperature0.03": ["--reward-kwargs", '{"temperature": 0.03}'],
     "temperature0.3": ["--reward-kwargs", '{"temperature": 0.3}'],
     "feature256": ["--reward-kwargs", '{"feature_dim": 256}'],
     "stack2": ["--frame-stack", "2"],
