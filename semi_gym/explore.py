@@ -99,10 +99,10 @@ class ExploreConfig:
     learning_rate: float = 3e-4
     gamma: float = 0.99
     # PPO on no reward is the control of every exploration experiment, so it must stay the random
-    # policy it starts as: advantages are not normalized per minibatch (on a flat reward that turns
-    # value noise into full-size policy steps, and the Gaussian's mean random-walked past the
-    # action bound to a wall), no entropy bonus (it would widen the policy with nothing to learn),
-    # and the Gaussian starts with the uniform random policy's std, 1/sqrt(3).
+    # policy it starts as: the critic starts at exactly 0 (zero_value_head), advantages are not
+    # normalized per minibatch (that would blow any residual value noise up to full-size policy
+    # steps), no entropy bonus (it would widen the policy with nothing to learn), and the Gaussian
+    # starts with the uniform random policy's std, 1/sqrt(3).
     ent_coef: float = 0.0
     normalize_advantage: bool = False
     policy_std: float = 1.0 / math.sqrt(3.0)
@@ -380,6 +380,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         device=config.device,
         verbose=0,
     )
+    zero_value_head(model)
     if resumed is not None:
         restore_agent(model, resumed)
     formats = ["csv"] + (["tensorboard"] if config.tensorboard else [])
@@ -428,6 +429,23 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     wrapped.close()
     echo(f"wrote {', '.join(str(p) for p in files.values())}")
     return ExploreResult(rows=rows, metric=exploration.metric, out_dir=out, files=files, model=model, reward=reward)
+
+
+def zero_value_head(model: Any) -> None:
+    """Start the value estimate at exactly 0 (the last layer of the critic zeroed).
+
+    On a reward of 0 (PPO on no reward, the control of every exploration experiment) the value
+    targets are then 0, so every advantage is exactly 0 and the policy never moves: it stays the
+    random policy it starts as. With SB3's default initialisation the critic's first, random
+    estimates made advantages that correlate with where the actions lead, and PPO (with Adam's
+    scale-free steps) climbed that noise to a wall of the workspace, whether or not advantages
+    were normalized and features shared. On a real reward the zeroed layer learns as any other.
+    """
+    import torch
+
+    with torch.no_grad():
+        model.policy.value_net.weight.zero_()
+        model.policy.value_net.bias.zero_()
 
 
 def run_random_policy(config: ExploreConfig) -> ExploreResult:

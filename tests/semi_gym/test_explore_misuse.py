@@ -131,3 +131,19 @@ def test_a_failed_write_leaves_the_previous_file_and_no_temporary(tmp_path):
 class _Unwritable:
     def __str__(self) -> str:
         raise ValueError("cannot be written")
+
+
+def test_ppo_on_no_reward_stays_the_policy_it_starts_as(tmp_path):
+    """The control: on a reward of 0 every advantage is exactly 0, so no policy parameter moves."""
+    import torch
+
+    from semi_gym.explore import parse_args, run_explore
+
+    args = ["--env", "SEMI/Paddle-AV-v0", "--reward", "none", "--n-envs", "2", "--n-steps", "64",
+            "--batch-size", "64", "--quiet", "--no-progress"]
+    start = run_explore(parse_args([*args, "--steps", "128", "--out", str(tmp_path / "a")])).model
+    trained = run_explore(parse_args([*args, "--steps", "768", "--out", str(tmp_path / "b")])).model
+    assert trained._n_updates > start._n_updates  # PPO did update, on advantages of exactly 0
+    a, b = start.policy.state_dict(), trained.policy.state_dict()
+    moved = [k for k in a if not torch.equal(a[k], b[k])]
+    assert moved == [], moved
