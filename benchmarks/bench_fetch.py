@@ -68,14 +68,17 @@ class _Naive:
     """Stock env + gymnasium's MujocoRenderer, RGB and depth in two calls."""
 
     def __init__(self, task: str, size: int, camera: str) -> None:
+        import mujoco
         from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
         self.env = _raw_env(task)
         raw = self.env.unwrapped
-        if task == "slide":  # stock Slide lacks the camera that sees its goals: use ours
-            from semi_envs.fetch.tasks import FetchSlideSim
+        if mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            # a camera this package adds (Slide's, the table cameras): the task's simulation from
+            # semi_envs, whose physics are the stock ones (a test checks it) plus that camera
+            from semi_envs.fetch.rgbd import TASKS
 
-            self.env = gym.wrappers.TimeLimit(FetchSlideSim(), 50)
+            self.env = gym.wrappers.TimeLimit(TASKS[task](), 50)
             raw = self.env.unwrapped
         raw.model.vis.global_.offwidth = max(size, raw.model.vis.global_.offwidth)
         raw.model.vis.global_.offheight = max(size, raw.model.vis.global_.offheight)
@@ -129,13 +132,14 @@ def _run(runner, actions: np.ndarray, seed: int) -> tuple[float, float]:
     return len(actions) / wall, len(actions) / max(cpu, 1e-9)
 
 
-def bench_id(env_id: str, size: int, steps: int, rounds: int, seed: int) -> dict:
+def bench_id(env_id: str, size: int, steps: int, rounds: int, seed: int, camera: str | None = None) -> dict:
     task = FETCH_IDS[env_id]
-    fast_env = gym.make(env_id, image_size=size)
+    options = {"image_size": size} if camera is None else {"image_size": size, "camera": camera}
+    fast_env = gym.make(env_id, **options)
     camera = fast_env.unwrapped.camera
     variants = {
         "fast": _Gym(fast_env),
-        "fast_state": _Gym(gym.make(env_id, image_size=size, include_state=True)),
+        "fast_state": _Gym(gym.make(env_id, include_state=True, **options)),
         "naive": _Naive(task, size, camera),
         "physics": _Gym(_raw_env(task)),
     }
@@ -157,6 +161,7 @@ def bench_id(env_id: str, size: int, steps: int, rounds: int, seed: int) -> dict
     return {
         "id": env_id,
         "size": size,
+        "camera": camera,
         "metric": "steps per CPU second (median round); wall-clock medians in wall_steps_per_s",
         "wall_steps_per_s": {k: round(v, 1) for k, v in wall_med.items()},
         "wall_fast_over_naive": round(wall_med["fast"] / wall_med["naive"], 2),
@@ -194,6 +199,7 @@ def main(argv: list[str] | None = None) -> dict:
         "--ids", nargs="+", default=list(FETCH_IDS), help="env ids (default: all Fetch ids)"
     )
     parser.add_argument("--sizes", nargs="+", type=int, default=[64, 84], help="image sizes")
+    parser.add_argument("--camera", default=None, help="observation camera (default: each id's own)")
     parser.add_argument("--steps", type=int, default=100, help="steps per round and variant")
     parser.add_argument(
         "--rounds", type=int, default=7, help="interleaved rounds (median reported)"
@@ -237,7 +243,7 @@ def main(argv: list[str] | None = None) -> dict:
     print("-" * len(header))
     for env_id in args.ids:
         for size in args.sizes:
-            row = bench_id(env_id, size, args.steps, args.rounds, args.seed)
+            row = bench_id(env_id, size, args.steps, args.rounds, args.seed, args.camera)
             rows.append(row)
             print(
                 f"{env_id:32s} {size:3d} {row['fast_steps_per_s']:8.1f} {row['fast_state_steps_per_s']:8.1f} "

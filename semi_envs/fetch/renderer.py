@@ -85,8 +85,10 @@ OUT_OF_VIEW_BODIES: dict[str, tuple[str, ...]] = {
     ),
 }
 OUT_OF_VIEW_BODIES["semi_slide_camera"] = OUT_OF_VIEW_BODIES["external_camera_0"]
-for _table_camera in ("semi_table_camera", "semi_top_camera"):  # they frame the gripper box only
-    OUT_OF_VIEW_BODIES[_table_camera] = OUT_OF_VIEW_BODIES["external_camera_0"]
+# The cameras framing the gripper box: the same parts, and for semi_table_camera the shoulder's
+# lift link too, which it never sees (the base it sees only at the frame's top edge, as above).
+OUT_OF_VIEW_BODIES["semi_top_camera"] = OUT_OF_VIEW_BODIES["external_camera_0"]
+OUT_OF_VIEW_BODIES["semi_table_camera"] = (*OUT_OF_VIEW_BODIES["external_camera_0"], "robot0:shoulder_lift_link")
 
 #: Sites hidden in the render copy (never meant to be seen; the goal site ``target0`` stays).
 _HIDDEN_SITE_PREFIXES = ("robot0:grip", "object")

@@ -699,3 +699,23 @@ def test_no_adroit_notice_on_a_fetch_command():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "Adroit" not in out.stderr
+
+
+def test_table_camera_never_sees_the_parts_its_render_copy_hides():
+    """Over saturated and random moves into every corner of the gripper box, in the full scene."""
+    from semi_envs.fetch.renderer import OUT_OF_VIEW_BODIES
+
+    env = FetchRGBDEnv("push", image_size=64)
+    m = env.sim.model
+    full = RGBDRenderer(m, 64, 64, camera="semi_table_camera", fast=False)
+    hidden = set(OUT_OF_VIEW_BODIES["semi_table_camera"]) - {"robot0:mocap", "robot0:base_link"}  # seen at the edge
+    never = [g for g in range(m.ngeom) if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]) in hidden]
+    rng = np.random.default_rng(0)
+    for ep in range(3):
+        env.reset(seed=ep)
+        for t in range(50):
+            act = np.sign(rng.uniform(-1, 1, 4)) if t % 20 < 12 else rng.uniform(-1, 1, 4)
+            env.step(act.astype(np.float32))
+            assert not np.isin(full.segmentation(env.sim.data), never).any()
+    full.close()
+    env.close()
