@@ -59,13 +59,13 @@ import subprocess
 import sys
 import threading
 import time
+import tomllib
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from semi_gym.explore import ExploreConfig, Interrupted, run_explore
 from semi_gym.outputs import replaced, write_csv, write_text

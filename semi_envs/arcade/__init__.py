@@ -12,9 +12,8 @@ Example:
     True
 """
 
-# To the arcade-games engineer: add one line per game to GAMES below, as
-# ("<Name>", "<module under semi_envs.arcade.games>", "<EnvClass>", "<VectorEnvClass>").
-# Nothing is imported at package import time (string entry points only).
+# A game is one line of GAMES: ("<Name>", "<module under semi_envs.arcade.games>", "<EnvClass>",
+# "<VectorEnvClass>"). Nothing is imported at package import time (string entry points only).
 
 from __future__ import annotations
 
@@ -43,7 +42,8 @@ def register_envs() -> None:
         if env_id in gym.registry:
             continue
         if find_spec(f"semi_envs.arcade.games.{module}") is None:
-            continue  # listed, but its module has not landed in this checkout yet
+            raise ImportError(f"semi_envs.arcade.GAMES lists {name!r}, but semi_envs/arcade/games/{module}.py "
+                              "does not exist. Fix: add the module, or remove the line from GAMES.")
         gym.register(
             id=env_id,
             entry_point=f"semi_envs.arcade.games.{module}:{env_cls}",

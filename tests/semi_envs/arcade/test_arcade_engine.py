@@ -319,3 +319,14 @@ def test_single_env_random_stream_equals_the_batched_one(seed, draws):
         if use:
             np.testing.assert_array_equal(a[0], b[1])
             assert ((0 <= a) & (a < 1)).all()
+
+
+def test_a_listed_game_without_its_module_is_an_error(monkeypatch):
+    import gymnasium as gym
+
+    import semi_envs.arcade as arcade
+
+    monkeypatch.setattr(arcade, "GAMES", [*arcade.GAMES, ("Ghost", "ghost", "GhostEnv", "GhostVectorEnv")])
+    with pytest.raises(ImportError, match="games/ghost.py does not exist. Fix"):
+        arcade.register_envs()
+    assert "SEMI/Ghost-AV-v0" not in gym.registry
