@@ -31,7 +31,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from semi_gym.vec_wrappers import ActionRecorder
 
-__all__ = ["CheckpointCallback", "checkpoint_dir", "load_checkpoint", "replay", "restore_agent", "save_checkpoint"]
+__all__ = ["CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "load_checkpoint", "replay", "restore_agent", "save_checkpoint"]
 
 _FORMAT = 1
 
@@ -39,6 +39,15 @@ _FORMAT = 1
 def checkpoint_dir(out: Path) -> Path:
     """``<out>/checkpoint``: the run's latest checkpoint."""
     return Path(out) / "checkpoint"
+
+
+def checkpoint_folder(out: Path) -> Path | None:
+    """The folder of the run's latest complete checkpoint, or ``None`` when it has none."""
+    folder = checkpoint_dir(out)
+    if (folder / "state.pt").exists():
+        return folder
+    old = folder.with_name("checkpoint.old")  # killed between the two renames
+    return old if (old / "state.pt").exists() else None
 
 
 def _copy_obs(obs: Any) -> Any:
@@ -98,12 +107,9 @@ def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | No
         ValueError: if the checkpoint was written by a run with another configuration (the fix:
             delete the folder or rerun with the same options).
     """
-    folder = checkpoint_dir(out)
-    if not (folder / "state.pt").exists():
-        old = folder.with_name("checkpoint.old")  # killed between the two renames
-        if not (old / "state.pt").exists():
-            return None
-        folder = old
+    folder = checkpoint_folder(out)
+    if folder is None:
+        return None
     state = torch.load(folder / "state.pt", weights_only=False)
     if state.get("format") != _FORMAT:
         raise ValueError(f"{folder} holds a checkpoint of format {state.get('format')!r}, this version reads "

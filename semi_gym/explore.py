@@ -232,14 +232,14 @@ def check_out_dir(config: ExploreConfig) -> bool:
         ValueError: ``--resume`` without a checkpoint, or a new run into a folder that holds one
             (without ``--overwrite``); the message names the options that differ and the fix.
     """
-    from semi_gym.checkpoint import checkpoint_dir, load_checkpoint
+    from semi_gym.checkpoint import checkpoint_dir, checkpoint_folder
 
     out = config.out_dir()
     saved_path = out / "config.json"
     if config.resume:
         if (out / "agent.zip").exists() and saved_path.exists():
             return True
-        if load_checkpoint(out, dataclasses.asdict(config)) is None:
+        if checkpoint_folder(out) is None:  # its options are checked when the run loads it
             raise ValueError(f"--resume: {checkpoint_dir(out)} holds no checkpoint, so there is nothing to resume. "
                              "Fix: drop --resume to start the run (with --overwrite if the folder holds one), "
                              "or pass the --out of the run to resume.")
