@@ -273,7 +273,10 @@ def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
         while not all_done.wait(0.5):
             pass
 
+    received = [signal.SIGINT]  # which signal stopped the campaign (SIGTERM arrives as KeyboardInterrupt too)
+
     def on_term(signum: int, frame: Any) -> None:
+        received[0] = signal.SIGTERM
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, on_term) if threading.current_thread() is threading.main_thread() else None
@@ -284,7 +287,7 @@ def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
             t.start()
         wait()
     except KeyboardInterrupt:
-        signum = signal.SIGINT
+        signum = received[0]
         stopping.set()
         with lock:
             running = dict(live)

@@ -19,6 +19,7 @@ written to ``checkpoint.tmp/`` and swapped in, so a kill while writing leaves th
 
 from __future__ import annotations
 
+import json
 import random
 import shutil
 from collections.abc import Mapping
@@ -31,7 +32,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from semi_gym.vec_wrappers import ActionRecorder
 
-__all__ = ["CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "load_checkpoint", "replay", "restore_agent", "save_checkpoint"]
+__all__ = ["CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "differing_options", "load_checkpoint", "replay", "restore_agent", "save_checkpoint"]
 
 _FORMAT = 1
 
@@ -39,6 +40,16 @@ _FORMAT = 1
 def checkpoint_dir(out: Path) -> Path:
     """``<out>/checkpoint``: the run's latest checkpoint."""
     return Path(out) / "checkpoint"
+
+
+#: Options that say how a run is watched or where it goes, not what it computes.
+_NOT_THE_RUN = frozenset({"out", "progress", "verbose", "resume", "overwrite", "tensorboard"})
+
+
+def differing_options(saved: Mapping[str, Any], config: Mapping[str, Any]) -> list[str]:
+    """The options (sorted) in which two run configurations differ, compared as JSON, apart from :data:`_NOT_THE_RUN`."""
+    a, b = json.loads(json.dumps(dict(saved))), json.loads(json.dumps(dict(config)))
+    return sorted(k for k in set(a) | set(b) if k not in _NOT_THE_RUN and a.get(k) != b.get(k))
 
 
 def checkpoint_folder(out: Path) -> Path | None:
@@ -114,9 +125,7 @@ def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | No
     if state.get("format") != _FORMAT:
         raise ValueError(f"{folder} holds a checkpoint of format {state.get('format')!r}, this version reads "
                          f"{_FORMAT}. Fix: delete {folder} to start the run afresh.")
-    ignored = {"out", "progress", "verbose", "resume", "overwrite", "tensorboard"}
-    diff = sorted(k for k in set(state["config"]) | set(config) if k not in ignored
-                  and state["config"].get(k) != config.get(k))
+    diff = differing_options(state["config"], config)
     if diff:
         changes = ", ".join(f"{k}: {state['config'].get(k)!r} -> {config.get(k)!r}" for k in diff[:5])
         raise ValueError(

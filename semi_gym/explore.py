@@ -232,7 +232,7 @@ def check_out_dir(config: ExploreConfig) -> bool:
         ValueError: ``--resume`` without a checkpoint, or a new run into a folder that holds one
             (without ``--overwrite``); the message names the options that differ and the fix.
     """
-    from semi_gym.checkpoint import checkpoint_dir, checkpoint_folder
+    from semi_gym.checkpoint import checkpoint_dir, checkpoint_folder, differing_options
 
     out = config.out_dir()
     saved_path = out / "config.json"
@@ -248,9 +248,7 @@ def check_out_dir(config: ExploreConfig) -> bool:
         return False
     if not config.overwrite:
         saved = json.loads(saved_path.read_text())
-        ignored = {"out", "progress", "verbose", "resume", "overwrite", "tensorboard"}
-        diff = sorted(k for k in set(saved) | set(dataclasses.asdict(config))
-                      if k not in ignored and saved.get(k) != getattr(config, k, None))
+        diff = differing_options(saved, dataclasses.asdict(config))
         differs = (f"; its options differ from these in {', '.join(f'{k} ({saved.get(k)!r} there)' for k in diff[:5])}"
                    if diff else "")
         raise ValueError(f"{out}/ holds a run already{differs}. Fix: --resume to continue it, --overwrite to replace "
@@ -413,7 +411,9 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
                     reset_num_timesteps=resumed is None)
     if checkpoints.stopped:
         wrapped.close()
-        name = {2: "SIGINT", 15: "SIGTERM"}.get(int(stop.signum), f"signal {stop.signum}")
+        import signal
+
+        name = signal.Signals(stop.signum).name
         raise Interrupted(int(stop.signum), f"{name} at {model.num_timesteps} steps: checkpoint written to "
                           f"{out}/checkpoint. Resume: the same command with --resume.")
 
