@@ -32,13 +32,13 @@ def quarters(path: Path) -> list[float]:
     return out
 
 
-def rollout(agent_path: Path | None, seed: int, episodes: int = 16) -> dict:
-    """Episodes of the trained agent (or of uniform random actions): view, touches, actions, frames."""
+def rollout(agent_path: Path | None, seed: int, env_kwargs: dict, episodes: int = 16) -> dict:
+    """Episodes of the trained agent (or of uniform random actions) on the run's env: view, touches, actions, frames."""
     import gymnasium as gym
 
     import semi_envs  # noqa: F401
 
-    env = gym.make(ENV)
+    env = gym.make(ENV, **env_kwargs)
     model = None
     if agent_path is not None:
         from stable_baselines3 import PPO
@@ -84,7 +84,8 @@ def main() -> None:
         reward, seed = run.name.rsplit("_s", 1)
         q = quarters(run / "progress.csv")
         agent = run / "agent.zip"
-        r = rollout(agent if agent.exists() else None, int(seed))
+        env_kwargs = json.loads((run / "config.json").read_text()).get("env_kwargs", {})
+        r = rollout(agent if agent.exists() else None, int(seed), env_kwargs)
         frames = r.pop("frames")
         if frames:
             fig, axes = plt.subplots(1, len(frames), figsize=(1.6 * len(frames), 1.8))
@@ -94,7 +95,7 @@ def main() -> None:
             fig.suptitle(f"{run.name}: steps 10, 20, ... of an episode of the final policy", fontsize=8)
             fig.savefig(OUT / f"frames_{run.name}.png", dpi=90)
             plt.close(fig)
-        runs[run.name] = {"reward": reward, "seed": int(seed), "quarters": q, "iterations": sum(1 for _ in (run / "progress.csv").open()) - 1, **r}
+        runs[run.name] = {"reward": reward, "seed": int(seed), "env_kwargs": env_kwargs, "quarters": q, "iterations": sum(1 for _ in (run / "progress.csv").open()) - 1, **r}
     lines = ["# Fetch policy check (`bash benchmarks/policy_check.sh`, then `python benchmarks/policy_check.py`)", "",
              f"`{ENV}` at its defaults, `semi-explore` defaults, 65,536 steps a run. Interaction rate per quarter of "
              "training; then 16 episodes of the final policy: interaction rate, steps with the gripper out of view, "
