@@ -17,6 +17,7 @@ import sys
 import gymnasium as gym
 
 from semi_envs.play import NoDisplayError, play
+from semi_gym.envs import check_env_id
 
 __all__ = ["build_parser", "main"]
 
@@ -32,16 +33,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     """``semi-play ENV_ID [--seed S] [--scale N] [--fps F] [--mute]``."""
     args = build_parser().parse_args(argv)
     try:
+        check_env_id(args.env_id, "ENV_ID")
+        if args.scale is not None and args.scale < 1 or args.fps is not None and not args.fps > 0:
+            raise ValueError(f"--scale must be >= 1 and --fps > 0, got {args.scale} and {args.fps}.")
         result = play(args.env_id, seed=args.seed, scale=args.scale, fps=args.fps, sound=not args.mute)
-    except (NoDisplayError, gym.error.DependencyNotInstalled) as exc:
+    except (ValueError, NoDisplayError, gym.error.DependencyNotInstalled) as exc:
         print(f"semi-play: error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
+        return 2
     print(f"steps {result['steps']}, episodes {result['episodes']}, returns {result['returns']}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

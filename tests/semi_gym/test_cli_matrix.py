@@ -12,10 +12,10 @@ import sys
 
 import pytest
 
-from semi_gym import explore, fetch_demo, probe, record
+from semi_gym import explore, fetch_demo, play, probe, record
 
 COMMANDS = {"semi-explore": explore.main, "semi-probe": probe.main, "semi-record": record.main,
-            "semi-fetch-demo": fetch_demo.main}
+            "semi-fetch-demo": fetch_demo.main, "semi-play": play.main}
 
 #: (command, mistake) -> (argv with {out} for the output folder, what the one line must contain)
 MISTAKES = {
@@ -44,6 +44,8 @@ MISTAKES = {
     ("semi-fetch-demo", "unknown id"): (["--env", "SEMI/FetchPsh-RGBD-v0", "--out", "{out}"],
                                         "'SEMI/FetchPush-RGBD-v0'"),
     ("semi-fetch-demo", "bad number"): (["--steps", "0", "--out", "{out}"], "--steps must be at least 1"),
+    ("semi-play", "unknown id"): (["SEMI/Padle-AV-v0"], "'SEMI/Paddle-AV-v0'"),
+    ("semi-play", "bad number"): (["SEMI/Paddle-AV-v0", "--scale", "0"], "--scale must be >= 1"),
 }
 
 
