@@ -104,6 +104,7 @@ class IntrinsicRewardModule(TorchRLModule):
         self.sync_every = int(sync_every if sync_every is not None else next((s for s in own if s), 2048))
         # pooled statistics per term, and the open episodes' returns: {term: {episode id: (R, n)}}
         self._stats = {name: RunningMeanStd() for name, _, _ in self.terms}
+        self._updates = {name: 0 for name, _, _ in self.terms}  # the normalizers' calm-start counters
         self._returns: dict[str, dict[str, tuple[float, int]]] = {name: {} for name, _, _ in self.terms}
         self._lagged: Any = None
         self._pending_lagged: dict[str, torch.Tensor] | None = None
@@ -248,6 +249,7 @@ class IntrinsicRewardModule(TorchRLModule):
         k = len(eps)
         norm = RewardNormalizer(k, self.gamma, clip=self.clip)
         norm.rms = self._stats[name]  # pooled over every episode and batch
+        norm.updates = self._updates[name]
         returns = self._returns[name]
         for j, e in enumerate(eps):
             norm.returns[j], norm.steps[j] = returns.get(e.id_, (0.0, 0))
@@ -259,6 +261,8 @@ class IntrinsicRewardModule(TorchRLModule):
             r[live] = total[rows]
             out[rows] = norm(r, live, update=train)[live]
         if train:
+            self._stats[name] = norm.rms  # a calm start may have restarted the statistic
+            self._updates[name] = norm.updates
             for j, e in enumerate(eps):
                 if e.is_done:
                     returns.pop(e.id_, None)
@@ -287,6 +291,7 @@ class IntrinsicRewardModule(TorchRLModule):
             "format": _FORMAT, "spec": self.spec,
             "reward": self.reward.state_dict(include_buffer=self.checkpoint_buffer),
             "stats": {k: v.state_dict() for k, v in self._stats.items()},
+            "updates": dict(self._updates),
             "returns": {k: dict(v) for k, v in self._returns.items()},
             "lagged": None if self._lagged is None else {k: v.cpu() for k, v in self._lagged.state_dict().items()},
             "counters": {"since_sync": self._since_sync, "num_transitions": self.num_transitions,
@@ -304,6 +309,7 @@ class IntrinsicRewardModule(TorchRLModule):
         self.reward.load_state_dict(state["reward"])
         for k, v in state["stats"].items():
             self._stats[k].load_state_dict(v)
+        self._updates = {k: int(state["updates"][k]) for k in self._updates}
         self._returns = {k: dict(state["returns"].get(k, {})) for k in self._returns}
         lagged = state.get("lagged")
         if lagged is not None and self._lagged is not None:
