@@ -266,6 +266,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
         ) from exc
     import torch
     from ray.rllib.core import DEFAULT_MODULE_ID
+    from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
 
     config.validate()
     if config.vec != "dummy":
@@ -302,7 +303,11 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
             episodes = [s for batch in algo.env_runner_group.foreach_env_runner(_pop_stats) for s in batch]
             if any(e.get("touched") is not None for e in episodes):
                 metric = "interaction_rate"
-            values, timesteps = _reward_values(algo)
+            values, _ = _reward_values(algo)
+            # env steps sampled, as RLlib counts them: its runners sample a few steps more than an
+            # iteration's size when episodes end inside it (771 after 3 iterations of 256), and those
+            # steps happened, so the column is not rounded to multiples of the iteration
+            timesteps = int(result[ENV_RUNNER_RESULTS][NUM_ENV_STEPS_SAMPLED_LIFETIME])
             learner_results = result.get("learners", {}).get(DEFAULT_MODULE_ID, {})
             row = _row(it, timesteps, t0, episodes, metric, values, learner_results)
             rows.append(row)
