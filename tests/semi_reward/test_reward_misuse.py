@@ -373,3 +373,14 @@ def test_step_after_close_is_refused_and_trains_nothing(tmp_path):
             wrapper.step(act(wrapper))
         assert wrapper.reward.num_observed == seen
         wrapper.save(tmp_path / "after_close.pt")  # what it learned is still there
+
+
+def test_save_into_a_folder_that_cannot_be_written_names_the_fix(tmp_path, monkeypatch):
+    import os
+
+    import semi_reward.persistence as persistence
+
+    monkeypatch.setattr(persistence.os, "access", lambda path, mode: mode != os.W_OK)  # root writes anywhere
+    with pytest.raises(PermissionError, match="is not writable. Fix"):
+        trained().save(tmp_path / "r.pt")
+    assert list(tmp_path.iterdir()) == []
