@@ -105,10 +105,16 @@ def test_normalizer_starts_calm_after_a_quiet_start(quiet, steps, loud, num_envs
     first = np.zeros(num_envs)
     first[0] = loud
     assert norm(first).max() <= max(norm.restart_ratio, np.sqrt(num_envs)) + 1e-4
-    unchecked = RewardNormalizer(num_envs, 0.99, statistic=statistic, restart_ratio=None)
-    for _ in range(steps):
-        unchecked(np.full(num_envs, quiet))
-    assert quiet > loud / 1e3 or steps < 5 or unchecked(first).max() > 10  # the harm the restart prevents
+
+
+def test_normalizer_without_the_calm_start_bursts_at_the_first_real_reward():
+    """The harm the restart prevents: 37 silent steps of 4 envs, then SEMI's first sound on Paddle (13.6)."""
+    first = np.array([13.6, 0.0, 0.0, 0.0])
+    unchecked, calm = RewardNormalizer(4, 0.99, restart_ratio=None), RewardNormalizer(4, 0.99)
+    for _ in range(37):
+        unchecked(np.full(4, 1e-6))
+        calm(np.full(4, 1e-6))
+    assert unchecked(first).max() > 100 and calm(first).max() <= 2.0
 
 
 def test_normalizer_settled_statistic_keeps_rare_events():
