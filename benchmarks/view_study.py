@@ -12,7 +12,7 @@ every reward of the paper beside SEMI, in stages that fit a 2-core machine:
 3. 84 and 96 px for the best view;
 4. SEMI's knobs at the best view, 64 px, seed 0, SEMI(P) and SEMI(PA) only (:data:`KNOBS`: the
    action term's weight, the contrastive temperature, the feature size, two stacked frames so
-   that the block's motion is in one observation).
+   that the block's motion is in one observation); ``--knob-seeds 0 1 2`` for the promising ones.
 
 Each probe writes ``benchmarks/results/view_study/<camera>_<size>/`` and skips what it finished
 before, so a rerun resumes. ``--summary-only`` re-tabulates into ``summary.md``: per view the
@@ -50,6 +50,7 @@ KNOBS: dict[str, list[str]] = {
     "temperature0.02": ["--reward-kwargs", '{"temperature": 0.02}'],
     "temperature0.03": ["--reward-kwargs", '{"temperature": 0.03}'],
     "temperature0.3": ["--reward-kwargs", '{"temperature": 0.3}'],
+    "temperature0.01": ["--reward-kwargs", '{"temperature": 0.01}'],
     "feature256": ["--reward-kwargs", '{"feature_dim": 256}'],
     "stack2": ["--frame-stack", "2"],
 }
@@ -144,6 +145,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stage", type=int, choices=(1, 2, 3, 4), default=None)
     p.add_argument("--knobs", nargs="*", default=list(KNOBS), help="stage 4: which of KNOBS")
+    p.add_argument("--knob-seeds", nargs="*", type=int, default=[0], help="stage 4: the seeds of each knob")
     p.add_argument("--summary-only", action="store_true")
     args = p.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
@@ -169,7 +171,7 @@ def main() -> None:
                     probe(ranked[0], size, [0])
             if stage == 4:
                 for knob in args.knobs:
-                    probe(ranked[0], 64, [0], knob=knob, rewards="semi-p,semi-pa")
+                    probe(ranked[0], 64, args.knob_seeds, knob=knob, rewards="semi-p,semi-pa")
     print(summarise())
 
 

@@ -102,10 +102,12 @@ class ExploreConfig:
     # policy it starts as: the critic starts at exactly 0 (zero_value_head), advantages are not
     # normalized per minibatch (that would blow any residual value noise up to full-size policy
     # steps), no entropy bonus (it would widen the policy with nothing to learn), and the Gaussian
-    # starts with the uniform random policy's std, 1/sqrt(3).
+    # starts with the uniform random policy's std, 1/sqrt(3). Its mean stays inside the bounds
+    # (semi_gym.policies): past a bound every sample clips alike and the axis is stuck at the wall.
     ent_coef: float = 0.0
     normalize_advantage: bool = False
     policy_std: float = 1.0 / math.sqrt(3.0)
+    bounded_mean: bool = True
     intrinsic_coef: float = 1.0
     extrinsic_coef: float = 0.0
     feature_dim: int = 128
@@ -335,6 +337,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         restore_agent,
         save_checkpoint,
     )
+    from semi_gym.policies import BoundedMeanPolicy
     from semi_gym.vec_wrappers import ActionRecorder
     from semi_reward.sb3.callbacks import PolicySyncCallback, RewardLoggerCallback
     from semi_reward.sb3.extractor import multimodal_policy_kwargs
@@ -362,7 +365,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
 
     rollout = config.n_envs * config.n_steps
     model = PPO(
-        "MultiInputPolicy",
+        BoundedMeanPolicy if config.bounded_mean else "MultiInputPolicy",
         wrapped,
         n_steps=config.n_steps,
         batch_size=min(config.batch_size, rollout),
@@ -577,6 +580,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "turns value noise into full-size policy steps; the intrinsic reward is normalized already)")
     p.add_argument("--policy-std", type=float, default=d.policy_std,
                    help="initial std of a Gaussian policy (default 1/sqrt(3): the uniform random policy's)")
+    p.add_argument("--bounded-mean", action=argparse.BooleanOptionalAction, default=d.bounded_mean,
+                   help="keep a Gaussian policy's mean inside the action bounds (tanh, semi_gym.policies.BoundedMeanPolicy): "
+                   "a mean past a bound clips every sample to the same action, and PPO can no longer bring it back")
     p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef,
                    help="weight of the normalized intrinsic reward (>= 0)")
     p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef,

@@ -120,6 +120,9 @@ def test_fetch_run_reports_interaction_rate_with_a_combined_reward(tmp_path):
             "--reward-kwargs", json.dumps({"batch_size": 32, "learning_starts": 32, "train_freq": 50})]
     res = run_explore(parse_args(argv))
     assert res.metric == "interaction_rate"
+    from semi_gym.policies import BoundedMeanPolicy
+
+    assert isinstance(res.model.policy, BoundedMeanPolicy)  # the default: the mean cannot pass the bounds
     rows = _rows(out / "progress.csv")
     assert len(rows) == 2
     for row in rows:
@@ -178,6 +181,9 @@ def test_metric_accounting_interaction_rate_and_env_return(tmp_path):
             "--reward-kwargs", json.dumps({"batch_size": 16, "learning_starts": 16, "train_freq": 16})]
     res = run_explore(parse_args(argv))
     assert res.metric == "interaction_rate"
+    from semi_gym.policies import BoundedMeanPolicy
+
+    assert isinstance(res.model.policy, BoundedMeanPolicy)  # the default: the mean cannot pass the bounds
     for row in res.rows:
         assert row["episodes"] == 8  # 2 envs x 32 steps / 8-step episodes
         assert row["interaction_rate"] == 0.5  # every second episode touched
