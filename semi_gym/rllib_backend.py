@@ -44,7 +44,7 @@ from semi_gym.explore import ExploreConfig, ExploreResult, _echo
 from semi_gym.outputs import plot_curve, write_csv, write_text
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
-           "init_local_ray", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
+           "LOOPBACK_ADDRESS", "init_local_ray", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
 
 #: the name under which :func:`make_env` is registered with ``ray.tune.registry.register_env``
 ENV_NAME = "semi_gym_env"
@@ -149,20 +149,31 @@ def probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space,
     return obs_space, act_space, meta
 
 
+#: The address every local Ray instance of the project advertises. Ray rewrites ``127.0.0.1`` and
+#: ``localhost`` to the machine's interface address, so its own traffic would leave loopback; other
+#: loopback addresses it keeps (checked with Ray 2.60: node and GCS at 127.0.0.2).
+LOOPBACK_ADDRESS = "127.0.0.2"
+
+
 def init_local_ray(num_env_runners: int, num_cpus: int | None = None) -> None:
     """Start a local Ray instance for a run: one logical CPU per env runner plus the driver (at least
-    the machine's cores), one thread per worker, headless MuJoCo, and workers at the driver's priority.
+    the machine's cores), one thread per worker, headless MuJoCo, workers at the driver's priority,
+    and every address on loopback (:data:`LOOPBACK_ADDRESS`).
 
     Ray starts its workers at niceness 15; the env runners step the envs, and on a machine shared
     with other jobs a niced runner gets little CPU (measured on Fetch at a load of 12 on 2 cores: one
     niced runner sampled 10.6 steps/s while the same run's whole training loop averaged 22), so
     ``RAY_worker_niceness`` is set to 0 unless already set.
+
+    Ray 2.60's GCS, raylet and worker servers listen on every interface whatever the node's address
+    (``ss -ltnp``); what a local start controls is the address they advertise, and with it every
+    connection Ray makes.
     """
     import ray
 
     os.environ.setdefault("RAY_worker_niceness", "0")
     ray.init(num_cpus=num_cpus or max(os.cpu_count() or 1, num_env_runners + 1), include_dashboard=False,
-             log_to_driver=False, configure_logging=False,
+             log_to_driver=False, configure_logging=False, _node_ip_address=LOOPBACK_ADDRESS,
              runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
 
 

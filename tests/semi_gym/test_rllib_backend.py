@@ -26,6 +26,7 @@ import semi_envs  # noqa: E402
 from semi_gym.explore import ExploreConfig, main, run_explore  # noqa: E402
 from semi_gym.rllib_backend import (  # noqa: E402
     ENV_NAME,
+    LOOPBACK_ADDRESS,
     PerEnvSeed,
     build_algorithm_config,
     init_local_ray,
@@ -58,6 +59,19 @@ def local_ray():
 def _rows(path):
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+def test_the_local_ray_instance_advertises_loopback_only():
+    import ipaddress
+
+    @ray.remote(num_cpus=1)
+    def where() -> str:
+        return ray.util.get_node_ip_address()
+
+    gcs_host = ray.get_runtime_context().gcs_address.rsplit(":", 1)[0]
+    addresses = {n["NodeManagerAddress"] for n in ray.nodes()} | {gcs_host, ray.get(where.remote())}
+    assert addresses == {LOOPBACK_ADDRESS}
+    assert ipaddress.ip_address(LOOPBACK_ADDRESS).is_loopback
 
 
 def _ids():
