@@ -158,6 +158,16 @@ class ExplorationCallback(BaseCallback):
         assert self.tally is not None
         infos = self.locals["infos"]
         self.tally.update(infos, self.locals["dones"])
+        if not self._deferred():
+            self._account_components(infos)
+        return True
+
+    def _deferred(self) -> Any:
+        """The reward wrapper when it scores rollouts at their end (their components come then)."""
+        source = getattr(self.reward_logger, "_source", None)
+        return source if getattr(source, "deferred", False) else None
+
+    def _account_components(self, infos: Any) -> None:
         for info in infos:
             comps = info.get("reward_components")
             if "incongruent" not in info or not comps:
@@ -167,10 +177,13 @@ class ExplorationCallback(BaseCallback):
                 self._swapped.append(float(comps[key]))
             elif key is not None and info.get("events"):
                 self._matched.append(float(comps[key]))
-        return True
 
     def _on_rollout_end(self) -> None:
         assert self.tally is not None
+        deferred = self._deferred()
+        if deferred is not None:
+            for infos in deferred.rollout_infos:
+                self._account_components(infos)
         row = self.tally.pop_row(len(self.rows) + 1, self.num_timesteps,
                                  self._elapsed_before + time.perf_counter() - self._t0)
         if self._swapped or self._matched:

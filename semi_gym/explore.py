@@ -108,6 +108,9 @@ class ExploreConfig:
     normalize_advantage: bool = False
     policy_std: float = 1.0 / math.sqrt(3.0)
     bounded_mean: bool = True
+    # the reward scores a whole rollout at its end (semi_reward.sb3.RolloutIntrinsicReward): the
+    # same rewards as step by step, in batches of hundreds instead of n_envs
+    score_per: str = "rollout"
     intrinsic_coef: float = 1.0
     extrinsic_coef: float = 0.0
     feature_dim: int = 128
@@ -144,6 +147,8 @@ class ExploreConfig:
             raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
         if self.vec not in ("dummy", "subproc"):
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
+        if self.score_per not in ("rollout", "step"):
+            raise ValueError(f"--score-per must be 'rollout' or 'step', got {self.score_per!r}.")
         if not (math.isfinite(self.policy_std) and self.policy_std > 0):
             raise ValueError(f"--policy-std must be a positive number, got {self.policy_std}.")
         for name in ("intrinsic_coef", "extrinsic_coef", "learning_rate", "gamma", "ent_coef"):
@@ -211,13 +216,15 @@ def build_reward(spec: str, observation_space: Any, action_space: Any, **kwargs:
     return make_reward(spec, observation_space, action_space, **kwargs)
 
 
-def wrap_reward(venv: Any, reward: Any, *, intrinsic_coef: float, extrinsic_coef: float, gamma: float) -> Any:
-    """Wrap an SB3 VecEnv so that it returns the (mixed) intrinsic reward and trains it online."""
-    from semi_reward.sb3 import VecIntrinsicReward
+def wrap_reward(venv: Any, reward: Any, *, intrinsic_coef: float, extrinsic_coef: float, gamma: float,
+                score_per: str = "rollout") -> Any:
+    """Wrap an SB3 VecEnv so that it returns the (mixed) intrinsic reward and trains it online:
+    scored at the end of each rollout (``score_per="rollout"``, with ``ScoreRolloutCallback``) or
+    at every step."""
+    from semi_reward.sb3 import RolloutIntrinsicReward, VecIntrinsicReward
 
-    return VecIntrinsicReward(
-        venv, reward, intrinsic_coef=intrinsic_coef, extrinsic_coef=extrinsic_coef, gamma=gamma
-    )
+    cls = RolloutIntrinsicReward if score_per == "rollout" else VecIntrinsicReward
+    return cls(venv, reward, intrinsic_coef=intrinsic_coef, extrinsic_coef=extrinsic_coef, gamma=gamma)
 
 
 # -- the output folder and interruptions ---------------------------------------------------
@@ -341,6 +348,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     from semi_gym.vec_wrappers import ActionRecorder
     from semi_reward.sb3.callbacks import PolicySyncCallback, RewardLoggerCallback
     from semi_reward.sb3.extractor import multimodal_policy_kwargs
+    from semi_reward.sb3.rollout import ScoreRolloutCallback
 
     torch.set_num_threads(config.threads)
     echo = _echo(config)
@@ -391,7 +399,8 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
     exploration = ExplorationCallback(reward_logger, lambda rows: write_csv(out / "progress.csv", rows), echo)
     if resumed is not None:
         exploration.restore(resumed["exploration"])
-    callbacks: list[Any] = [c for c in (reward_logger, exploration) if c is not None]
+    scorer = ScoreRolloutCallback(wrapped) if getattr(wrapped, "deferred", False) else None
+    callbacks: list[Any] = [c for c in (scorer, reward_logger, exploration) if c is not None]
     sync = None
     if config.policy_sync and reward is not None and any(
             callable(getattr(t, "set_policy", None)) for _, _, t in reward.terms()):
@@ -512,7 +521,7 @@ def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[
     except TypeError as exc:
         raise ValueError(f"--reward-kwargs {json.dumps(config.reward_kwargs)}: {exc}") from exc
     wrapped = wrap_reward(venv, reward, intrinsic_coef=config.intrinsic_coef,
-                          extrinsic_coef=config.extrinsic_coef, gamma=config.gamma)
+                          extrinsic_coef=config.extrinsic_coef, gamma=config.gamma, score_per=config.score_per)
     return wrapped, reward, modalities
 
 
@@ -583,6 +592,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bounded-mean", action=argparse.BooleanOptionalAction, default=d.bounded_mean,
                    help="keep a Gaussian policy's mean inside the action bounds (tanh, semi_gym.policies.BoundedMeanPolicy): "
                    "a mean past a bound clips every sample to the same action, and PPO can no longer bring it back")
+    p.add_argument("--score-per", choices=("rollout", "step"), default=d.score_per,
+                   help="when the reward scores PPO's transitions: all of a rollout at its end (the same rewards, "
+                   "in large batches) or every vector step as it happens")
     p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef,
                    help="weight of the normalized intrinsic reward (>= 0)")
     p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef,

@@ -91,7 +91,7 @@ import contextlib
 import copy
 import inspect
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -441,14 +441,55 @@ class IntrinsicReward(abc.ABC):
     def _observe_validated(self, o, a, n) -> dict[str, float] | None:
         """:meth:`observe` after validation: store, count, and train when due."""
         self._store(o, a, n, batch_size_of(n if n is not None else o))
-        if self.num_observed < self.learning_starts or self.gradient_steps == 0:
-            return None
-        rounds = self._since_train // self.train_freq
+        rounds, self._since_train = self._rounds_due(self.num_observed, self._since_train)
+        return self.update(self.gradient_steps * rounds) if rounds else None
+
+    def _rounds_due(self, observed: int, since: int) -> tuple[int, int]:
+        """Training rounds due with ``observed`` transitions seen, ``since`` of them untrained, and the
+        count of untrained ones after those rounds."""
+        if observed < self.learning_starts or self.gradient_steps == 0:
+            return 0, since
+        rounds = since // self.train_freq
         if rounds == 0:
-            return None
+            return 0, since
         # "new": the round trains on every untrained row, so the count restarts from zero
-        self._since_train = 0 if self.train_on == "new" else self._since_train - rounds * self.train_freq
-        return self.update(self.gradient_steps * rounds)
+        return rounds, 0 if self.train_on == "new" else since - rounds * self.train_freq
+
+    def score_changes(self, batch_sizes: Iterable[int]) -> list[int]:
+        """Which of these batches, observed in turn, would change what :meth:`score` returns after
+        them: a training round, or a statistic the scores use (nothing changes here).
+
+        A caller that scores many steps at once (:meth:`semi_reward.wrappers.RewardMixer.rollout`)
+        scores and observes them in chunks that end there, so that every step is scored by the
+        model that observing step by step would have scored it with.
+
+        Example:
+            >>> from gymnasium import spaces
+            >>> from semi_reward import ICM
+            >>> r = ICM(spaces.Dict({"x": spaces.Box(-1, 1, (2,))}), spaces.Discrete(2),
+            ...         learning_starts=8, train_freq=8)
+            >>> r.score_changes([4, 4, 4, 4, 4, 4])
+            [1, 3, 5]
+        """
+        observed, since, due = self.num_observed, self._since_train, []
+        state = self._scoring_state()
+        for i, b in enumerate(batch_sizes):
+            observed, since = observed + int(b), since + int(b)
+            rounds, after = self._rounds_due(observed, since)
+            changed, state = self._observe_changes_scores(state, observed, since, int(b), rounds)
+            since = after
+            if rounds or changed:
+                due.append(i)
+        return due
+
+    def _scoring_state(self) -> Any:
+        """What :meth:`_observe_changes_scores` follows across batches (a subclass's own)."""
+        return None
+
+    def _observe_changes_scores(self, state: Any, observed: int, since: int, b: int, rounds: int) -> tuple[bool, Any]:
+        """Whether storing a batch of ``b`` (``observed`` and ``since`` counted with it, ``rounds``
+        due) changes the scores apart from training, and the state after it. Default: never."""
+        return False, state
 
     def _store(self, o, a, n, b: int) -> None:
         """Add ``b`` validated transitions to the buffer and count them (no training)."""

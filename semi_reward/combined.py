@@ -114,6 +114,11 @@ class CombinedReward(IntrinsicReward):
     def num_updates(self) -> int:  # type: ignore[override]
         return sum(r.num_updates for _, _, r in self._parts)
 
+    def score_changes(self, batch_sizes) -> list[int]:
+        """The batches after which any part's scores would change (each part keeps its own schedule)."""
+        sizes = list(batch_sizes)
+        return sorted(set().union(*(r.score_changes(sizes) for _, _, r in self._parts)))
+
     # -- scoring and learning
     def score(self, obs, actions, next_obs) -> dict[str, np.ndarray]:
         """Every part's components as ``"<term>/<component>"`` plus ``"total"`` (weighted raw sum)."""

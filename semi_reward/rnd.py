@@ -153,6 +153,17 @@ class RND(IntrinsicReward):
         self.normalizer.update({k: torch.as_tensor(v, device=self.device) for k, v in rows.items()})
         self._pending = 0
 
+    def _scoring_state(self) -> Any:
+        return self._pending, float(self.normalizer.count) == 0.0
+
+    def _observe_changes_scores(self, state, observed, since, b, rounds):
+        # _on_observe's rule: the statistics the scores normalize with take in the pending rows
+        pending, empty = state[0] + b, state[1]
+        due = observed >= self.learning_starts and since >= self.train_freq and self.gradient_steps > 0
+        if due or pending >= self.train_freq or empty:
+            return True, (0, False)
+        return False, (pending, empty)
+
     def _keep(self, n: int) -> torch.Tensor | None:
         """Rows of an ``n``-row minibatch the predictor trains on (``None``: all of them)."""
         keep = max(1, round(self.update_proportion * n))

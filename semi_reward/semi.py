@@ -159,6 +159,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -453,6 +454,26 @@ class SEMI(IntrinsicReward):
         self._since_sync += num_new
         if self._since_sync >= self.sync_every:
             self.sync_policy()
+
+    def _scoring_state(self) -> Any:
+        have = None if self._ref_feats is None or self._ref_stale else int(self._ref_feats.shape[0])
+        return have, len(self.buffer), self._since_sync
+
+    def _observe_changes_scores(self, state, observed, since, b, rounds):
+        # the reference batch is extended or drawn anew at the next score while it holds fewer
+        # than min(reference_size, stored) rows; a round makes its last minibatch the reference;
+        # SEMI's own pi_r head is copied every sync_every rows
+        have, stored, since_sync = state
+        stored = min(stored + b, self.buffer.capacity)
+        want = min(self.reference_size, stored)
+        changed = have is None or have < want
+        have = want if changed else have
+        if rounds:
+            have = min(self.batch_size, stored, self.reference_size)
+        since_sync += b
+        if since_sync >= self.sync_every:
+            changed, since_sync = changed or (self.use_action and self._policy_fn is None), 0
+        return changed, (have, stored, since_sync)
 
     def _after_update(self) -> None:
         pending, self._pending_ref = self._pending_ref, None

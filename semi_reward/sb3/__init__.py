@@ -4,6 +4,8 @@ SB3 is imported only inside this subpackage, and lazily: ``import semi_reward.sb
 each name is loaded on first use.
 
 * :class:`VecIntrinsicReward` (``vec_env.py``): the intrinsic-reward ``VecEnvWrapper``.
+* :class:`RolloutIntrinsicReward`, :class:`ScoreRolloutCallback` (``rollout.py``): the same, scoring
+  a whole rollout at its end (PPO, A2C).
 * :class:`MultiModalExtractor`, :func:`multimodal_policy_kwargs` (``extractor.py``): a features
   extractor with one encoder per modality and Eq. 3 fusion with modality dropout.
 * :class:`PolicySyncCallback`, :class:`RewardLoggerCallback` (``callbacks.py``).
@@ -16,6 +18,8 @@ from typing import Any
 
 __all__ = [
     "VecIntrinsicReward",
+    "RolloutIntrinsicReward",
+    "ScoreRolloutCallback",
     "MultiModalExtractor",
     "multimodal_policy_kwargs",
     "PolicySyncCallback",
@@ -26,6 +30,8 @@ __all__ = [
 
 _WHERE = {
     "VecIntrinsicReward": "vec_env",
+    "RolloutIntrinsicReward": "rollout",
+    "ScoreRolloutCallback": "rollout",
     "MultiModalExtractor": "extractor",
     "multimodal_policy_kwargs": "extractor",
     "PolicySyncCallback": "callbacks",

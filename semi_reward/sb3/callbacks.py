@@ -57,6 +57,17 @@ def find_intrinsic_wrapper(venv: VecEnv) -> Any:
     )
 
 
+def _deferred(wrapper: Any) -> bool:
+    """Whether ``wrapper`` scores its rollouts at their end (:class:`~semi_reward.sb3.RolloutIntrinsicReward`)."""
+    return bool(getattr(wrapper, "deferred", False))
+
+
+def _check_scored(wrapper: Any, who: str) -> None:
+    if wrapper.pending:
+        raise RuntimeError(f"{who} ran at the end of a rollout that is not scored yet. Fix: put "
+                           "semi_reward.sb3.ScoreRolloutCallback before it in the callback list.")
+
+
 def _action_output(distribution: Any, action_space: spaces.Space) -> torch.Tensor:
     """Mean action (continuous: clipped, scaled to [-1, 1] by finite bounds) or probabilities."""
     dist = distribution.distribution
@@ -194,7 +205,11 @@ class PolicySyncCallback(BaseCallback):
     At the start of training and then every ``sync_every`` environment steps (counted over all
     envs, like SB3's ``num_timesteps``), the agent's policy parameters are copied into a frozen
     copy; every reward term that has ``set_policy`` (SEMI with action incongruity, also inside a
-    combination) receives a function evaluating that copy under a modality mask.
+    combination) receives a function evaluating that copy under a modality mask. With a
+    :class:`~semi_reward.sb3.RolloutIntrinsicReward` the check runs at the end of each rollout,
+    after :class:`~semi_reward.sb3.ScoreRolloutCallback` has scored it with the copy its steps
+    were taken under (the same copies as step by step when ``sync_every`` is a multiple of the
+    rollout).
 
     Args:
         sync_every: Steps between copies. ``None``: the reward's own ``sync_every`` when it has
@@ -218,6 +233,7 @@ class PolicySyncCallback(BaseCallback):
         self._targets: list[Any] = []
         self._copy: torch.nn.Module | None = None
         self._last_sync = 0
+        self._wrapper: Any = None
 
     def _init_callback(self) -> None:
         if self.reward is None:
@@ -259,11 +275,22 @@ class PolicySyncCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         self.sync()
+        try:
+            self._wrapper = find_intrinsic_wrapper(self.training_env)
+        except ValueError:
+            self._wrapper = None
 
     def _on_step(self) -> bool:
-        if self.num_timesteps - self._last_sync >= self.sync_every:  # type: ignore[operator]
+        # a rollout scored at its end is scored by the pi_r of its steps: sync after the scoring
+        if not _deferred(self._wrapper) and self.num_timesteps - self._last_sync >= self.sync_every:  # type: ignore[operator]
             self.sync()
         return True
+
+    def _on_rollout_end(self) -> None:
+        if _deferred(self._wrapper):
+            _check_scored(self._wrapper, type(self).__name__)
+            if self.num_timesteps - self._last_sync >= self.sync_every:  # type: ignore[operator]
+                self.sync()
 
 
 class RewardLoggerCallback(BaseCallback):
@@ -303,16 +330,24 @@ class RewardLoggerCallback(BaseCallback):
             self._sums[name] += v
             self._counts[name] += 1
 
-    def _on_step(self) -> bool:
-        for info in self.locals.get("infos", ()):
+    def _add_infos(self, infos: Any) -> None:
+        for info in infos:
             for key in ("intrinsic_reward", "extrinsic_reward"):
                 if key in info:
                     self._add(key, info[key])
             for name, value in info.get("reward_components", {}).items():
                 self._add(name, value)
+
+    def _on_step(self) -> bool:
+        if not _deferred(self._source):
+            self._add_infos(self.locals.get("infos", ()))
         return True
 
     def _on_rollout_end(self) -> None:
+        if _deferred(self._source):  # the rollout's rewards exist from its end on
+            _check_scored(self._source, type(self).__name__)
+            for infos in self._source.rollout_infos:
+                self._add_infos(infos)
         values = {f"{self.prefix}/{k}": self._sums[k] / self._counts[k] for k in self._sums if self._counts[k]}
         if self._source is not None:
             metrics = getattr(self._source, "metrics", None)

@@ -119,8 +119,10 @@ def check_mixing(intrinsic_coef: Any, extrinsic_coef: Any, clip: Any) -> tuple[f
     return coefs[0], coefs[1], clip
 
 
-def _rows(obs: Mapping[str, Any], idx: np.ndarray) -> dict[str, np.ndarray]:
-    return {k: np.asarray(v)[idx] for k, v in obs.items() if not isinstance(v, Mapping)}
+def _steps(x: Any, begin: int, end: int) -> np.ndarray:
+    """Steps ``[begin, end)`` of a ``(T, N, ...)`` array as ``((end - begin) * N, ...)`` rows (a view)."""
+    x = np.asarray(x)
+    return x[begin:end].reshape(-1, *x.shape[2:])
 
 
 def copy_obs(obs: Any, owner: str) -> dict[str, np.ndarray]:
@@ -244,35 +246,95 @@ class RewardMixer:
                  ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Intrinsic rewards ``(num_envs,)`` and components ``{name: (num_envs,)}`` for one env step."""
         n = self.num_envs
-        valid = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
-        idx = np.flatnonzero(valid)
-        comps = {k: np.zeros(n, dtype=np.float32) for k in self._component_keys}
-        r_int = np.zeros(n, dtype=np.float32)
+        valid = np.ones((1, n), dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(1, n)
+        comps, totals = self._blank(1)
         self.last_metrics = None
-        if idx.size == 0:
-            return r_int, comps
+        idx = np.flatnonzero(valid[0])
         if idx.size == n:  # every row is a transition: the batch as it is
-            o, a, nx = obs, actions, next_obs
-        else:
-            o, a, nx = _rows(obs, idx), np.asarray(actions)[idx], _rows(next_obs, idx)
-        if self.multi and not self._combined_call:  # each term scored, then the reward observes
-            scores = {f"{name}/{c}": v for name, _, term in self.terms for c, v in term.score(o, a, nx).items()}
-            if self.train:
-                self.last_metrics = self.reward.observe(o, a, nx)
-        elif self.train:
-            scores, self.last_metrics = self.reward.score_and_observe(o, a, nx, exact=True)
-        else:
-            scores = self.reward.score(o, a, nx)
-        for name, w, term in self.terms:
+            self._score_into(comps, totals, 0, idx, obs, actions, next_obs)
+        elif idx.size:
+            take = lambda x: {k: np.asarray(v)[idx] for k, v in x.items() if not isinstance(v, Mapping)}  # noqa: E731
+            self._score_into(comps, totals, 0, idx, take(obs), np.asarray(actions)[idx], take(next_obs))
+        r_int = self._normalized(totals, valid)
+        return r_int[0], {k: v[0] for k, v in comps.items()}
+
+    def rollout(self, obs: Mapping, actions: Any, next_obs: Mapping, valid: np.ndarray | None = None,
+                ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """``T`` env steps at once: ``{key: (T, num_envs, ...)}`` observations, ``(T, num_envs, ...)``
+        actions, ``(T, num_envs)`` valid rows -> intrinsic rewards and components, ``(T, num_envs)``.
+
+        The steps are scored and observed in chunks that end where step-by-step observing would
+        change the scores (:meth:`IntrinsicReward.score_changes`: a training round, a statistic), so every step is scored by the model that
+        calling this mixer once per step would have scored it with; then the normalizers run step
+        by step, as they would have. A chunk whose rows are all valid reaches the reward as views.
+        """
+        actions = np.asarray(actions)
+        valid = np.ones(actions.shape[:2], dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+        t_steps, n = valid.shape
+        if n != self.num_envs:
+            raise ValueError(f"the mixer was built for {self.num_envs} envs, got steps of {n}")
+        comps, totals = self._blank(t_steps)
+        self.last_metrics = None
+        begin = 0
+        for end in self._chunk_ends(valid.sum(1).tolist()) if self.train else [t_steps]:
+            rows = np.flatnonzero(valid[begin:end].reshape(-1))
+            if rows.size:
+                # every row a transition: the chunk's views as they are
+                pick = slice(None) if rows.size == (end - begin) * n else rows
+                o, a, nx = ({k: _steps(v, begin, end)[pick] for k, v in obs.items()}, _steps(actions, begin, end)[pick],
+                            {k: _steps(v, begin, end)[pick] for k, v in next_obs.items()})
+                self._score_into(comps, totals, begin, rows, o, a, nx)
+            begin = end
+        return self._normalized(totals, valid), comps
+
+    def _blank(self, t_steps: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        comps = {k: np.zeros((t_steps, self.num_envs), dtype=np.float32) for k in self._component_keys}
+        return comps, {name: np.zeros((t_steps, self.num_envs), dtype=np.float64) for name, _, _ in self.terms}
+
+    def _score_into(self, comps: dict, totals: dict, begin: int, rows: np.ndarray, o: Mapping, a: Any, nx: Mapping) -> None:
+        """Score (and observe) the valid ``rows`` of the steps from ``begin`` on, into ``comps`` / ``totals``."""
+        scores, metrics = self._score_rows(o, a, nx)
+        self.last_metrics = metrics if metrics is not None else self.last_metrics
+        for name, _, term in self.terms:
             prefix = f"{name}/" if self.multi else ""
             for c in (*term.component_names, "total"):
-                comps[prefix + c][idx] = scores[prefix + c]
-            total = np.zeros(n, dtype=np.float64)
-            total[idx] = scores[prefix + "total"]
-            if self.normalize:
-                total = self.normalizers[name](total, valid, update=self.train)
-            r_int += (w * total).astype(np.float32)
-        return r_int, comps
+                comps[prefix + c][begin:].reshape(-1)[rows] = scores[prefix + c]
+            totals[name][begin:].reshape(-1)[rows] = scores[prefix + "total"]
+
+    def _normalized(self, totals: Mapping[str, np.ndarray], valid: np.ndarray) -> np.ndarray:
+        """``sum over terms of weight * normalized(total)``, step by step, ``(T, num_envs)`` float32."""
+        r_int = np.zeros(valid.shape, dtype=np.float32)
+        for name, w, _ in self.terms:
+            for t in range(valid.shape[0]):
+                total = totals[name][t]
+                if self.normalize:
+                    total = self.normalizers[name](total, valid[t], update=self.train)
+                r_int[t] += (w * total).astype(np.float32)
+        return r_int
+
+    def _chunk_ends(self, counts: list[int]) -> list[int]:
+        """Where :meth:`rollout`'s chunks end: after every step whose observing changes the scores.
+
+        A reward whose ``observe`` is its own (not :meth:`IntrinsicReward.observe`) and that does
+        not say when its scores change (``score_changes``) is taken step by step."""
+        base = IntrinsicReward.observe, IntrinsicReward.score_changes
+        reward = type(self.reward)
+        if reward.score_changes is not base[1] or (not self.multi and reward.observe is base[0]):
+            due = set(self.reward.score_changes(counts))
+        elif self.multi and all(type(t).observe is base[0] for _, _, t in self.terms):
+            due = set().union(*(t.score_changes(counts) for _, _, t in self.terms))
+        else:
+            due = set(range(len(counts)))
+        return sorted({d + 1 for d in due} | {len(counts)})
+
+    def _score_rows(self, o: Mapping, a: Any, nx: Mapping) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
+        """One reward call on valid rows: scores, and the metrics when it trained."""
+        if self.multi and not self._combined_call:  # each term scored, then the reward observes
+            scores = {f"{name}/{c}": v for name, _, term in self.terms for c, v in term.score(o, a, nx).items()}
+            return scores, self.reward.observe(o, a, nx) if self.train else None
+        if self.train:
+            return self.reward.score_and_observe(o, a, nx, exact=True)
+        return self.reward.score(o, a, nx), None
 
     def mix(self, r_int: np.ndarray, r_ext: np.ndarray) -> np.ndarray:
         """The reward the agent sees: ``intrinsic_coef * r_int + extrinsic_coef * r_ext`` (float64)."""
