@@ -31,8 +31,8 @@ class RunningWhitening(nn.Module):
     Example:
         >>> w = RunningWhitening((2,)).train()
         >>> _ = w(torch.tensor([[0.0, 10.0], [2.0, 30.0]]))
-        >>> w.eval()(torch.tensor([[1.0, 20.0]])).tolist()
-        [[0.0, 0.0]]
+        >>> [round(v, 6) for v in w.eval()(torch.tensor([[1.0, 20.0]]))[0].tolist()]
+        [0.0, 0.0]
     """
 
     def __init__(self, shape: tuple[int, ...], clip: float = 5.0, eps: float = 1e-8):
@@ -45,8 +45,11 @@ class RunningWhitening(nn.Module):
     @torch.no_grad()
     def _merge(self, x: torch.Tensor) -> None:
         n = x.shape[0]
-        bm = x.mean(0)
-        bv = (x - bm).square().mean(0)
+        rows, order = _in_memory_order(x)
+        flat = rows.reshape(n, -1)  # a view: reductions over the batch run along contiguous rows
+        bm = flat.mean(0)
+        bv = (flat - bm).square().mean(0)
+        bm, bv = (_to_layout(v.reshape(rows.shape[1:]), order) for v in (bm, bv))
         total = self.count + n
         if self.count.item() == 0:
             self.mean.copy_(bm)
@@ -60,7 +63,32 @@ class RunningWhitening(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.training and x.shape[0] > 0:
             self._merge(x.detach())
-        return ((x - self.mean) * torch.rsqrt(self.var + self.eps)).clamp(-self.clip, self.clip)
+        # x * scale + shift, one pass over the batch in its memory order (a channels-last image
+        # batch stays channels-last); scale and shift are one sample's size
+        rows, order = _in_memory_order(x)
+        scale = torch.rsqrt(self.var + self.eps)
+        shift, scale = (_from_layout(v, order) for v in (-self.mean * scale, scale))
+        out = torch.addcmul(shift, rows, scale)
+        out = out.clamp(-self.clip, self.clip) if out.requires_grad else out.clamp_(-self.clip, self.clip)
+        return out if order is None else out.permute(0, *[1 + order.index(d) for d in range(len(order))])
+
+
+def _in_memory_order(x: torch.Tensor) -> tuple[torch.Tensor, list[int] | None]:
+    """``x`` as a contiguous view and the order of its sample dimensions in memory (``None``:
+    as they are); a channels-last ``(B, C, H, W)`` batch is ``(B, H, W, C)``, order ``[1, 2, 0]``."""
+    if x.dim() == 4 and not x.is_contiguous() and x.is_contiguous(memory_format=torch.channels_last):
+        return x.permute(0, 2, 3, 1), [1, 2, 0]
+    return x.contiguous(), None
+
+
+def _from_layout(stat: torch.Tensor, order: list[int] | None) -> torch.Tensor:
+    """A statistic of one sample's shape, in the memory order of :func:`_in_memory_order`."""
+    return stat if order is None else stat.permute(*order).contiguous()
+
+
+def _to_layout(stat: torch.Tensor, order: list[int] | None) -> torch.Tensor:
+    """Back from :func:`_from_layout`'s order to the sample's own dimensions."""
+    return stat if order is None else stat.permute(*[order.index(d) for d in range(len(order))])
 
 
 class RunningScale(nn.Module):
