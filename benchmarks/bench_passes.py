@@ -85,10 +85,10 @@ def rollout_obs(n: int, seed: int = 0) -> tuple[dict, np.ndarray, dict]:
         obs = env.reset()[0] if term or trunc else o2
     env.close()
     stack = lambda r: {k: np.stack([x[k] for x in r]) for k in r[0]}  # noqa: E731
-    return stack(rows), np.stack(acts).astype(np.float32), stack(nxt)
+    return stack(rows), np.stack(acts), stack(nxt)
 
 
-def iteration_parts(repeats: int) -> list[dict[str, Any]]:
+def iteration_parts(repeats: int, reward: str = "semi-pa") -> list[dict[str, Any]]:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -105,11 +105,13 @@ def iteration_parts(repeats: int) -> list[dict[str, Any]]:
                 policy_kwargs={**multimodal_policy_kwargs(modalities, feature_dim=128, modality_dropout=0.25),
                                "log_std_init": math.log(1 / math.sqrt(3))})
     policy = model.policy
-    reward = make_reward("semi-pa", venv.observation_space, venv.action_space, modalities=modalities, seed=0)
+    spec = reward
+    reward = make_reward(spec, venv.observation_space, venv.action_space, modalities=modalities, seed=0)
     o, a, n = rollout_obs(N_STEPS * N_ENVS)
     reward.observe(o, a, n)  # a full buffer of 512 to train from
-    fn = lagged_policy_fn(policy, reward.modality_keys)
-    reward.set_policy(fn)
+    fn = lagged_policy_fn(policy, tuple(modalities))
+    if callable(getattr(reward, "set_policy", None)):
+        reward.set_policy(fn)
     chunk = {k: v[:BATCH] for k, v in n.items()}
     obs_t = policy.obs_to_tensor({k: v[:N_ENVS] for k, v in o.items()})[0]
     batch_t = policy.obs_to_tensor({k: v[:BATCH] for k, v in o.items()})[0]
@@ -129,7 +131,7 @@ def iteration_parts(repeats: int) -> list[dict[str, Any]]:
 
     def pi_r() -> None:
         tensors = {k: torch.as_tensor(v) for k, v in chunk.items()}
-        fn(tensors, torch.ones(len(reward.modality_keys), dtype=torch.bool))  # all 3 fusions, cached after
+        fn(tensors, torch.ones(len(modalities), dtype=torch.bool))  # all 2^M - 1 fusions, cached after
 
     def train() -> None:
         reward.update(1)
@@ -206,10 +208,13 @@ def plot(scaling: list[dict[str, float]], path: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global ENV
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", default="SEMI/FetchPush-RGBD-v0", help="a Dict-observation env id (the iteration's passes run on it)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", default="benchmarks/results/bench_passes.json")
     args = p.parse_args(argv)
+    ENV = args.env
     import torch
 
     torch.set_num_threads(1)

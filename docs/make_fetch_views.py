@@ -10,7 +10,6 @@ import numpy as np
 import semi_envs  # noqa: F401
 from semi_envs.fetch import FETCH_IDS
 
-
 PATH = Path(__file__).resolve().parent / "img" / "fetch_views.png"
 
 

@@ -111,6 +111,8 @@ class ExploreConfig:
     # the reward scores a whole rollout at its end (semi_reward.sb3.RolloutIntrinsicReward): the
     # same rewards as step by step, in batches of hundreds instead of n_envs
     score_per: str = "rollout"
+    # bfloat16 encoders (reward and policy): "auto" = where the device computes bf16 natively
+    autocast: str = "auto"
     intrinsic_coef: float = 1.0
     extrinsic_coef: float = 0.0
     feature_dim: int = 128
@@ -147,6 +149,8 @@ class ExploreConfig:
             raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
         if self.vec not in ("dummy", "subproc"):
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
+        if self.autocast not in ("auto", "on", "off"):
+            raise ValueError(f"--autocast must be 'auto', 'on' or 'off', got {self.autocast!r}.")
         if self.score_per not in ("rollout", "step"):
             raise ValueError(f"--score-per must be 'rollout' or 'step', got {self.score_per!r}.")
         if not (math.isfinite(self.policy_std) and self.policy_std > 0):
@@ -383,7 +387,7 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         ent_coef=config.ent_coef,
         normalize_advantage=config.normalize_advantage,
         policy_kwargs={**multimodal_policy_kwargs(modalities, feature_dim=config.feature_dim,
-                                                  modality_dropout=config.modality_dropout),
+                                                  modality_dropout=config.modality_dropout, autocast=_autocast(config)),
                        "log_std_init": math.log(config.policy_std)},
         seed=config.seed,
         device=config.device,
@@ -515,7 +519,7 @@ def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[
 
         return ScaledReward(venv, config.extrinsic_coef), None, modalities
     reward_kwargs = {"modalities": modalities, "feature_dim": config.feature_dim, "seed": config.seed,
-                     "device": config.device, **config.reward_kwargs}
+                     "device": config.device, "autocast": _autocast(config), **config.reward_kwargs}
     try:
         reward = build_reward(config.reward, venv.observation_space, venv.action_space, **reward_kwargs)
     except TypeError as exc:
@@ -523,6 +527,15 @@ def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[
     wrapped = wrap_reward(venv, reward, intrinsic_coef=config.intrinsic_coef,
                           extrinsic_coef=config.extrinsic_coef, gamma=config.gamma, score_per=config.score_per)
     return wrapped, reward, modalities
+
+
+def _autocast(config: ExploreConfig) -> bool:
+    """``--autocast`` as a bool: ``auto`` is on where the device computes bf16 natively."""
+    if config.autocast != "auto":
+        return config.autocast == "on"
+    from semi_reward.base import bf16_native, resolve_device
+
+    return bf16_native(resolve_device(config.device))
 
 
 def _echo(config: ExploreConfig) -> Any:
@@ -595,6 +608,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--score-per", choices=("rollout", "step"), default=d.score_per,
                    help="when the reward scores PPO's transitions: all of a rollout at its end (the same rewards, "
                    "in large batches) or every vector step as it happens")
+    p.add_argument("--autocast", choices=("auto", "on", "off"), default=d.autocast,
+                   help="bfloat16 encoders for the reward and the policy (auto: where the CPU has AVX512-BF16/AMX "
+                   "or the GPU bf16; emulated bf16 elsewhere is slower than fp32)")
     p.add_argument("--intrinsic-coef", type=float, default=d.intrinsic_coef,
                    help="weight of the normalized intrinsic reward (>= 0)")
     p.add_argument("--extrinsic-coef", type=float, default=d.extrinsic_coef,

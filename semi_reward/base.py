@@ -118,7 +118,7 @@ from semi_reward.utils import (
     validate_observations,
 )
 
-__all__ = ["IntrinsicReward", "resolve_device", "TRAIN_ON"]
+__all__ = ["IntrinsicReward", "resolve_device", "bf16_native", "TRAIN_ON"]
 
 _FORMAT = 1
 TRAIN_ON: tuple[str, ...] = ("replay", "new")
@@ -135,6 +135,16 @@ def resolve_device(device: str | torch.device) -> torch.device:
             "(or 'auto' to take a GPU only when there is one)."
         )
     return dev
+
+
+def bf16_native(device: torch.device) -> bool:
+    """Whether ``device`` computes in bfloat16 natively: a CPU with AVX512-BF16 or AMX, a CUDA GPU
+    that reports bf16 support. Elsewhere torch emulates bf16, slower than fp32."""
+    if device.type == "cuda":
+        return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
+    if device.type == "cpu":
+        return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+    return False
 
 
 class IntrinsicReward(abc.ABC):
@@ -160,6 +170,11 @@ class IntrinsicReward(abc.ABC):
         num_threads: when given, ``torch.set_num_threads(num_threads)`` (process-global).
         train_on: ``"replay"`` (minibatches from the whole buffer) or ``"new"`` (an epoch over the
             transitions stored since the previous round); see the module docstring.
+        autocast: run the modality encoders (the convolutions and their heads, in scoring and in
+            training) under ``torch.autocast`` in bfloat16, their features handed on in fp32:
+            the input whitening before them, the losses, heads and reductions after them, the
+            optimizer and the reward normalizers stay fp32. ``None`` (default): on where the
+            device computes bf16 natively (:func:`bf16_native`), off elsewhere.
     """
 
     name: str = "intrinsic"
@@ -198,6 +213,7 @@ class IntrinsicReward(abc.ABC):
         seed: int | None = None,
         num_threads: int | None = None,
         train_on: str = "replay",
+        autocast: bool | None = None,
     ):
         for arg, value, low in (("feature_dim", feature_dim, 1), ("buffer_size", buffer_size, 1),
                                 ("batch_size", batch_size, 2), ("learning_starts", learning_starts, 0),
@@ -235,6 +251,7 @@ class IntrinsicReward(abc.ABC):
         self.weight_decay = float(weight_decay)
         self.max_grad_norm = max_grad_norm
         self.device = resolve_device(device)
+        self.autocast = bf16_native(self.device) if autocast is None else bool(autocast)
         if num_threads is not None:
             torch.set_num_threads(int(num_threads))
         self.seed = seed
@@ -261,8 +278,14 @@ class IntrinsicReward(abc.ABC):
             yield
 
     def setup_optimizer(self, params=None) -> None:
-        """Create Adam over ``params`` (default: all of ``self.nets``) and move nets to the device."""
+        """Create Adam over ``params`` (default: all of ``self.nets``), move nets to the device, and
+        set the encoders' precision (:attr:`autocast`)."""
+        from semi_reward.encoders import MultiModalEncoder
+
         self.nets.to(self.device)
+        for module in self.nets.modules():
+            if isinstance(module, MultiModalEncoder):
+                module.autocast = self.autocast
         params = list(self.nets.parameters()) if params is None else list(params)
         self.optimizer = torch.optim.Adam(params, lr=self.learning_rate, weight_decay=self.weight_decay)
 

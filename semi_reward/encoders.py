@@ -269,6 +269,8 @@ class MultiModalEncoder(nn.Module):
         feature_dim: common feature size.
 
     ``forward(obs)`` returns ``{key: (B, feature_dim)}``; :meth:`stacked` returns ``(B, M, F)``.
+    With :attr:`autocast` set the encoders run under ``torch.autocast`` in bfloat16 and their
+    features come back in fp32.
     """
 
     def __init__(self, observation_space: spaces.Dict, modalities: Mapping[str, str], feature_dim: int = 128):
@@ -279,13 +281,21 @@ class MultiModalEncoder(nn.Module):
         self.encoders = nn.ModuleDict(
             {k: build_encoder(kind, observation_space.spaces[k], feature_dim) for k, kind in modalities.items()}
         )
+        #: bfloat16 encoders (the owner sets it: ``IntrinsicReward(autocast=...)``, the SB3 extractor)
+        self.autocast = False
 
     def forward(self, obs: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        return {k: self.encoders[k](obs[k]) for k in self.keys}
+        if not self.autocast:
+            return {k: self.encoders[k](obs[k]) for k in self.keys}
+        device = obs[self.keys[0]].device.type
+        with torch.autocast(device, dtype=torch.bfloat16):
+            feats = {k: self.encoders[k](obs[k]) for k in self.keys}
+        return {k: v.float() for k, v in feats.items()}
 
     def stacked(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Features of all modalities stacked in modality order: ``(B, M, feature_dim)``."""
-        return torch.stack([self.encoders[k](obs[k]) for k in self.keys], dim=1)
+        feats = self.forward(obs)
+        return torch.stack([feats[k] for k in self.keys], dim=1)
 
 
 class WhitenedEncoder(nn.Module):

@@ -67,6 +67,10 @@ class MultiModalExtractor(BaseFeaturesExtractor):
             set of modalities by a uniformly drawn non-empty subset. 0 disables dropout.
         normalized_images: Whether SB3 divided ``uint8`` images by 255 before the extractor (SB3's
             ``normalize_images`` policy argument; ``True`` is SB3's default). Must match it.
+        autocast: run the modality encoders in bfloat16 (``torch.autocast``; features and
+            everything after them in fp32), as :class:`semi_reward.IntrinsicReward`'s option.
+            Worth it only where the device computes bf16 natively
+            (:func:`semi_reward.base.bf16_native`).
 
     Example:
         >>> import numpy as np, torch
@@ -90,6 +94,7 @@ class MultiModalExtractor(BaseFeaturesExtractor):
         feature_dim: int = 128,
         modality_dropout: float = 0.25,
         normalized_images: bool = True,
+        autocast: bool = False,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict):
             raise TypeError(
@@ -129,6 +134,7 @@ class MultiModalExtractor(BaseFeaturesExtractor):
             self.modalities,
             feature_dim=int(feature_dim),
         )
+        self.encoder.autocast = bool(autocast)
         self.register_buffer("_subsets", subset_masks(len(self.modalities)), persistent=False)
         self._mask: torch.Tensor | None = None
 
@@ -255,6 +261,7 @@ def multimodal_policy_kwargs(
     modality_dropout: float = 0.25,
     net_arch: Any = None,
     algorithm: str = "ppo",
+    autocast: bool = False,
     **extra: Any,
 ) -> dict[str, Any]:
     """``policy_kwargs`` for SB3's ``MultiInputPolicy`` with :class:`MultiModalExtractor`.
@@ -270,6 +277,7 @@ def multimodal_policy_kwargs(
         modality_dropout: See :class:`MultiModalExtractor`.
         net_arch: SB3 ``net_arch``; default: the paper's MLP for ``algorithm``.
         algorithm: ``"ppo"`` (default), ``"a2c"``, ``"dqn"``, ``"sac"``, ``"td3"`` or ``"ddpg"``.
+        autocast: bfloat16 encoders (see :class:`MultiModalExtractor`).
         **extra: Other policy keyword arguments, passed through.
 
     Example:
@@ -294,6 +302,7 @@ def multimodal_policy_kwargs(
             "feature_dim": int(feature_dim),
             "modality_dropout": float(modality_dropout),
             "normalized_images": False,
+            "autocast": bool(autocast),
         },
         "normalize_images": False,
         "net_arch": net_arch if net_arch is not None else copy.deepcopy(defaults[key]),

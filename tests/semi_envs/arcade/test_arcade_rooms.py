@@ -7,7 +7,12 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 import pytest
-from _arcade_games_helpers import assert_vector_matches_singles, single_and_batched, sounding, step_pair
+from _arcade_games_helpers import (
+    assert_vector_matches_singles,
+    single_and_batched,
+    sounding,
+    step_pair,
+)
 
 import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.arcade.games import rooms as R

@@ -5,7 +5,12 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from _arcade_games_helpers import assert_vector_matches_singles, single_and_batched, sounding, step_pair
+from _arcade_games_helpers import (
+    assert_vector_matches_singles,
+    single_and_batched,
+    sounding,
+    step_pair,
+)
 
 import semi_envs  # noqa: F401  (registers the ids)
 from semi_envs.arcade.games import wave_shooter as ws
