@@ -602,9 +602,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "turns value noise into full-size policy steps; the intrinsic reward is normalized already)")
     p.add_argument("--policy-std", type=float, default=d.policy_std,
                    help="initial std of a Gaussian policy (default 1/sqrt(3): the uniform random policy's)")
-    p.add_argument("--bounded-mean", action=argparse.BooleanOptionalAction, default=d.bounded_mean,
-                   help="keep a Gaussian policy's mean inside the action bounds (tanh, semi_gym.policies.BoundedMeanPolicy): "
-                   "a mean past a bound clips every sample to the same action, and PPO can no longer bring it back")
+    p.add_argument("--no-bounded-mean", dest="bounded_mean", action="store_false",
+                   help="let a Gaussian policy's mean pass the action bounds (default: tanh keeps it inside, "
+                   "semi_gym.policies.BoundedMeanPolicy; past a bound every sample clips to the same action)")
     p.add_argument("--score-per", choices=("rollout", "step"), default=d.score_per,
                    help="when the reward scores PPO's transitions: all of a rollout at its end (the same rewards, "
                    "in large batches) or every vector step as it happens")

@@ -59,7 +59,7 @@ def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = "") -> Any:
-    """The figure :func:`plot_curve` writes (a matplotlib ``Figure``; close it when done).
+    """The figure :func:`plot_curve` writes (a matplotlib ``Figure``).
 
     Panels against env steps: the exploration metric; the reward components (raw values before
     normalisation: on a log scale when all are positive, else a symmetric log scale whose linear
@@ -69,11 +69,12 @@ def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = 
     component's colour follows from its name alone, so the SB3 and RLlib curves of one reward
     match. Legends sit right of the panels, clear of the data. Every line has point markers, so
     a one-iteration run shows its single point.
-    """
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Built on ``matplotlib.figure.Figure`` with the Agg canvas: no ``pyplot``, no GUI backend, and
+    nothing to close (the figure is freed with its last reference).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     steps = [r["timesteps"] for r in rows]
     keys: list[str] = []
@@ -85,7 +86,9 @@ def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = 
     comp_keys.sort(key=lambda k: 0 if k.rsplit("/", 1)[-1] == "total" else 1)
     acc_keys = [k for k in keys if "accuracy" in k or k.endswith("_chance")]
     panels = 2 + bool(acc_keys)
-    fig, axes = plt.subplots(panels, 1, figsize=(9, 2.6 * panels + 0.6), sharex=True)
+    fig = Figure(figsize=(9, 2.6 * panels + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(panels, 1, sharex=True)
     ax0, ax1 = axes[0], axes[1]
     ax0.plot(steps, [r.get(metric, math.nan) for r in rows], "o-")
     ax0.set_ylabel(metric.replace("_", " "))
@@ -125,10 +128,7 @@ def curve_figure(rows: Sequence[Mapping[str, float]], metric: str, title: str = 
 
 def plot_curve(rows: Sequence[Mapping[str, float]], metric: str, path: Path, title: str = "") -> Path:
     """Write :func:`curve_figure` to ``path`` (PNG) and return ``path``."""
-    import matplotlib.pyplot as plt
-
     fig = curve_figure(rows, metric, title)
     with replaced(path) as tmp:
         fig.savefig(tmp, dpi=100)
-    plt.close(fig)
     return path
