@@ -108,6 +108,9 @@ class ExploreConfig:
     normalize_advantage: bool = False
     policy_std: float = 1.0 / math.sqrt(3.0)
     bounded_mean: bool = True
+    # generalized state-dependent exploration (SB3's gSDE): the noise a function of the state,
+    # redrawn every sde_sample_freq steps (0: off)
+    sde_sample_freq: int = 0
     # the reward scores a whole rollout at its end (semi_reward.sb3.RolloutIntrinsicReward): the
     # same rewards as step by step, in batches of hundreds instead of n_envs
     score_per: str = "rollout"
@@ -149,6 +152,8 @@ class ExploreConfig:
             raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
         if self.vec not in ("dummy", "subproc"):
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
+        if self.sde_sample_freq < 0:
+            raise ValueError(f"--sde-sample-freq must be >= 0 (0: off), got {self.sde_sample_freq}.")
         if self.autocast not in ("auto", "on", "off"):
             raise ValueError(f"--autocast must be 'auto', 'on' or 'off', got {self.autocast!r}.")
         if self.score_per not in ("rollout", "step"):
@@ -386,6 +391,8 @@ def run_explore(config: ExploreConfig) -> ExploreResult:
         gamma=config.gamma,
         ent_coef=config.ent_coef,
         normalize_advantage=config.normalize_advantage,
+        use_sde=config.sde_sample_freq > 0,
+        sde_sample_freq=config.sde_sample_freq if config.sde_sample_freq > 0 else -1,
         policy_kwargs={**multimodal_policy_kwargs(modalities, feature_dim=config.feature_dim,
                                                   modality_dropout=config.modality_dropout, autocast=_autocast(config)),
                        "log_std_init": math.log(config.policy_std)},
@@ -602,6 +609,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "turns value noise into full-size policy steps; the intrinsic reward is normalized already)")
     p.add_argument("--policy-std", type=float, default=d.policy_std,
                    help="initial std of a Gaussian policy (default 1/sqrt(3): the uniform random policy's)")
+    p.add_argument("--sde-sample-freq", type=int, default=d.sde_sample_freq,
+                   help="continuous actions: explore with SB3's gSDE, the noise redrawn every N steps (0: a Gaussian "
+                   "drawn anew every step)")
     p.add_argument("--no-bounded-mean", dest="bounded_mean", action="store_false",
                    help="let a Gaussian policy's mean pass the action bounds (default: tanh keeps it inside, "
                    "semi_gym.policies.BoundedMeanPolicy; past a bound every sample clips to the same action)")

@@ -253,15 +253,25 @@ class PolicySyncCallback(BaseCallback):
         policy = self.model.policy
         if self._copy is None:
             # do not deep-copy Adam's state: the policy's optimizer, and SAC's / TD3's actor and critic ones
+            # nor the action distribution's last draws (gSDE keeps non-leaf noise tensors there,
+            # which cannot be deep-copied; pi_r builds its own distributions)
             holders = [m for m in (policy, *policy.children()) if getattr(m, "optimizer", None) is not None]
+            dists = [d for d in (getattr(m, "action_dist", None) for m in (policy, *policy.children())) if d is not None]
             saved = [m.optimizer for m in holders]
+            drawn = [dict(vars(d)) for d in dists]
             for m in holders:
                 m.optimizer = None
+            for d in dists:
+                for key, value in vars(d).items():
+                    if isinstance(value, torch.Tensor | torch.distributions.Distribution):
+                        setattr(d, key, None)
             try:
                 self._copy = copy.deepcopy(policy)
             finally:
                 for m, optimizer in zip(holders, saved, strict=True):
                     m.optimizer = optimizer
+                for d, state in zip(dists, drawn, strict=True):
+                    vars(d).update(state)
             self._copy.requires_grad_(False)
             self._copy.set_training_mode(False)  # type: ignore[operator]
             for target in self._targets:

@@ -455,3 +455,22 @@ def test_off_policy_agents_with_the_extractor_and_the_lagged_policy(algo):
                           if algo == "sac" else np.zeros(6, np.int64), _raw_batch(6, seed=7))
     assert np.all(scores["action"] > 0)
     wrapped.close()
+
+
+def test_policy_sync_copies_a_gsde_policy():
+    """gSDE keeps its last noise draws (non-leaf tensors) on the action distribution; the copy skips them."""
+    from semi_reward import SEMI
+
+    venv = _venv(continuous=True)
+    reward = SEMI(venv.observation_space, venv.action_space, modalities=MODALITIES, feature_dim=16, batch_size=16,
+                  learning_starts=16, train_freq=16, seed=0)
+    from semi_reward.sb3 import VecIntrinsicReward
+
+    model = _ppo(VecIntrinsicReward(venv, reward), use_sde=True, sde_sample_freq=4)
+    sync = PolicySyncCallback(sync_every=32)
+    model.learn(64, callback=sync)
+    assert sync.n_syncs >= 2 and reward.policy is not None
+    obs = {k: torch.as_tensor(v) for k, v in _raw_batch(3).items()}
+    out = reward.policy(obs, torch.tensor([True, False]))
+    assert out.shape == (3, 2) and torch.isfinite(out).all()
+    assert model.policy.action_dist.exploration_mat is not None  # the agent's own draws are back in place
