@@ -87,3 +87,20 @@ def test_stacked_rollout_matches_frame_stack_observation():
             np.testing.assert_array_equal(roll.obs["image"][t, 0], obs["image"])  # the final observation
             obs, _ = env.reset()
             t += 1
+
+
+@pytest.mark.slow
+def test_fetch_default_view_ranks_the_moved_block_as_the_view_study_did(tmp_path):
+    """The view study's ordering at the default view, seed 0, at its budget (10,000 + 2,000 steps,
+    30 % scripted reaches): SEMI(P)'s r^p ranks the steps with the block moved above the rest,
+    Disagreement's ranks them below. At 4,000 training steps the order is reversed (SEMI(P) 0.36,
+    Disagreement 0.52 on seed 0): SEMI's cross-modal model needs the study's budget. About 2.5 min
+    on one core; ``.ci/run`` runs it."""
+    from semi_gym.probe import ProbeConfig, run_probe
+
+    res = run_probe(ProbeConfig(env="SEMI/FetchPush-RGBD-v0", rewards=["semi-p", "disagreement"], seeds=[0],
+                                train_steps=10_000, heldout_steps=2_000, scripted=0.3, out=str(tmp_path)),
+                    echo=lambda *_: None)
+    auc = {(r["reward"], r["component"]): r["auc"] for r in res["rows"] if r["comparison"] == "object moved"}
+    assert auc[("semi-p", "perceptual")] > 0.52
+    assert auc[("semi-p", "perceptual")] > auc[("disagreement", "total")] + 0.1
