@@ -12,6 +12,9 @@ Usage::
     python benchmarks/probe_rewards.py                        # the default campaign (see CAMPAIGN)
     python benchmarks/probe_rewards.py --only MazeChase Fetch  # names containing these strings
     python benchmarks/probe_rewards.py --summary-only          # re-tabulate what is there
+    python benchmarks/probe_rewards.py --skip FetchPush --suffix=-temperature0.05 \
+        --reward-kwargs '{"temperature": 0.05}' --jobs 1       # a setting of SEMI rerun beside ...
+    python benchmarks/probe_rewards.py --compare=-temperature0.05  # ... and its figures against the committed
     python benchmarks/probe_rewards.py --rewards icm,disagreement,rnd --suffix -baselines \
         --reward-kwargs '{"gradient_steps": 4}'                # the baselines on SEMI's schedule
 """
@@ -117,6 +120,38 @@ def summarise() -> str:
     return text
 
 
+def _figures(folder: Path, reward: str) -> dict[str, list[float]]:
+    """Per-seed figures of one reward in one probe folder: alignment / chance and the key AUCs (total)."""
+    data = json.loads((folder / "probe.json").read_text())
+    runs = [r for r in data["runs"] if r["reward"] == reward]
+    out = {"alignment x chance": [r["alignment_accuracy"] / r["alignment_chance"] for r in runs if "alignment_accuracy" in r]}
+    for comp in KEY_COMPARISONS:
+        out[comp] = [r["auc"] for r in data["rows"] if r["reward"] == reward and r["comparison"] == comp
+                     and r["component"] == "total" and r["auc"] == r["auc"]]
+    return out
+
+
+def compare(suffix: str, reward: str = "semi-pa") -> str:
+    """Each setting's figures against its ``<setting><suffix>`` rerun: mean (std) of both, the
+    difference, and whether it is within one seed std of the committed figure."""
+    lines = [f"| setting | figure | committed | {suffix} | difference | within one seed std |", "|---|---|---|---|---:|---|"]
+    held = total = 0
+    for folder in sorted(p for p in OUT.iterdir() if (p / "probe.json").exists() and not p.name.endswith(suffix)):
+        other = OUT / f"{folder.name}{suffix}"
+        if not (other / "probe.json").exists():
+            continue
+        base, new = _figures(folder, reward), _figures(other, reward)
+        for key, values in base.items():
+            if not values or not new.get(key):
+                continue
+            diff = float(np.mean(new[key]) - np.mean(values))
+            ok = abs(diff) <= float(np.std(values)) + 1e-12
+            held, total = held + ok, total + 1
+            lines.append(f"| {folder.name} | {key} | {_fmt(values)} | {_fmt(new[key])} | {diff:+.2f} | {'yes' if ok else 'no'} |")
+    lines.append(f"\n{held} of {total} figures within one seed std.")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--only", nargs="*", default=None, help="run the settings whose names contain these strings")
@@ -127,7 +162,12 @@ def main() -> None:
     p.add_argument("--suffix", default="", help="appended to every output folder name (e.g. -baselines)")
     p.add_argument("--reward-kwargs", default=None, help="semi-probe --reward-kwargs (JSON)")
     p.add_argument("--summary-only", action="store_true")
+    p.add_argument("--compare", default=None, metavar="SUFFIX",
+                   help="print each setting's figures against its <setting><SUFFIX> rerun (e.g. -temperature0.05)")
     args = p.parse_args()
+    if args.compare:
+        print(compare(args.compare))
+        return
     if not args.summary_only:
         names = [n for n in CAMPAIGN if (args.only is None or any(s in n for s in args.only))
                  and not any(s in n for s in args.skip)]
