@@ -133,13 +133,17 @@ class _Unwritable:
         raise ValueError("cannot be written")
 
 
-def test_ppo_on_no_reward_stays_the_policy_it_starts_as(tmp_path):
-    """The control: on a reward of 0 every advantage is exactly 0, so no policy parameter moves."""
+@pytest.mark.parametrize("env", [["--env", "SEMI/Paddle-AV-v0"],
+                                 ["--env", "SEMI/FetchPush-RGBD-v0", "--env-kwargs", '{"image_size": 32}']],
+                         ids=["discrete", "continuous-bounded-mean"])
+def test_ppo_on_no_reward_stays_the_policy_it_starts_as(tmp_path, env):
+    """The control: on a reward of 0 every advantage is exactly 0, so no policy parameter moves
+    (with a Box action space, through the default bounded-mean Gaussian too)."""
     import torch
 
     from semi_gym.explore import parse_args, run_explore
 
-    args = ["--env", "SEMI/Paddle-AV-v0", "--reward", "none", "--n-envs", "2", "--n-steps", "64",
+    args = [*env, "--reward", "none", "--n-envs", "2", "--n-steps", "64",
             "--batch-size", "64", "--quiet", "--no-progress"]
     start = run_explore(parse_args([*args, "--steps", "128", "--out", str(tmp_path / "a")])).model
     trained = run_explore(parse_args([*args, "--steps", "768", "--out", str(tmp_path / "b")])).model
