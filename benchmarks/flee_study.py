@@ -97,9 +97,8 @@ def main() -> None:
     import torch
     from stable_baselines3 import PPO
 
-    from semi_gym.explore import build_reward
-    from semi_reward.modalities import resolve_modalities
-    from semi_reward.persistence import read_file
+    from semi_reward.base import IntrinsicReward
+    from semi_reward.persistence import read_file, rebuild_reward
     from semi_reward.sb3 import lagged_policy_fn
 
     torch.set_num_threads(1)
@@ -110,16 +109,10 @@ def main() -> None:
         config = json.loads((run / "config.json").read_text())
         seed = int(config["seed"])
         model = PPO.load(run / "agent.zip", device="cpu")
-        import gymnasium as gym
-
-        import semi_envs  # noqa: F401
-
-        probe_env = gym.make(ENV, **config["env_kwargs"])
-        modalities = resolve_modalities(probe_env.observation_space, metadata=probe_env.metadata)
-        reward = build_reward("semi-pa", probe_env.observation_space, probe_env.action_space, modalities=modalities,
-                              feature_dim=config["feature_dim"], seed=seed, device="cpu", **config["reward_kwargs"])
-        probe_env.close()
-        reward.load_state_dict(read_file(run / "reward.pt", "wrapper", "flee_study")["reward"])
+        # rebuilt at the options it was trained with (a default may have changed since)
+        state = read_file(run / "reward.pt", "wrapper", "flee_study")["reward"]
+        reward = rebuild_reward(state, IntrinsicReward, "cpu")
+        reward.load_state_dict(state)
         fn = lagged_policy_fn(model.policy, reward.modality_keys)
         reward.set_policy(fn)
         sets = {kind: score_set(reward, rollouts(config["env_kwargs"], 1000 + seed, kind, model), fn)

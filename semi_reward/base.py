@@ -137,6 +137,29 @@ def resolve_device(device: str | torch.device) -> torch.device:
     return dev
 
 
+#: Constructor options that change where or how fast a reward runs, not its numbers: a state may
+#: be loaded into a reward built with other values of these.
+RUNTIME_OPTIONS = frozenset({"device", "num_threads", "autocast", "seed", "metadata"})
+#: Defaults that changed since states were first saved without their ``hyperparameters``: such a
+#: state was trained with these unless its ``init_kwargs`` passed the option.
+LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {"semi_reward.semi:SEMI": {"temperature": 0.1}}
+
+
+def _plain(value: Any) -> bool:
+    if value is None or isinstance(value, bool | int | float | str):
+        return True
+    return isinstance(value, tuple | list) and all(_plain(v) for v in value)
+
+
+def saved_hyperparameters(state: Mapping[str, Any]) -> dict[str, Any]:
+    """The options a saved reward state was trained with: its ``hyperparameters``, or for a state
+    saved before they were, its passed ``init_kwargs`` over :data:`LEGACY_DEFAULTS`."""
+    if isinstance(state.get("hyperparameters"), Mapping):
+        return dict(state["hyperparameters"])
+    passed = {k: v for k, v in dict(state.get("init_kwargs") or {}).items() if _plain(v)}
+    return {**LEGACY_DEFAULTS.get(str(state.get("class")), {}), **passed}
+
+
 def bf16_native(device: torch.device) -> bool:
     """Whether ``device`` computes in bfloat16 natively: a CPU with AVX512-BF16 or AMX, a CUDA GPU
     that reports bf16 support. Elsewhere torch emulates bf16, slower than fp32."""
@@ -614,6 +637,7 @@ class IntrinsicReward(abc.ABC):
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
             "init_args": args,
             "init_kwargs": kwargs,
+            "hyperparameters": self.hyperparameters(),
             "modality_spaces": self.modality_spaces(),
             "nets": {k: v.detach().cpu().clone() for k, v in self.nets.state_dict().items()},
             "optimizer": None if self.optimizer is None else self.optimizer.state_dict(),
@@ -625,6 +649,31 @@ class IntrinsicReward(abc.ABC):
             "extra": self._extra_state(),
             "feature_cache": self._feature_cache().state_dict() if include_buffer and self._feature_cache() else None,
         }
+
+    def hyperparameters(self) -> dict[str, Any]:
+        """Every constructor option with a plain value (number, string, bool, ``None``, tuples or lists
+        of these) as this reward received it: passed, or the default of its class at the time.
+
+        Saved with the state, so a file keeps the options it was trained with when a default
+        changes later (:meth:`load` rebuilds with them, :meth:`check_state_dict` refuses a reward
+        built otherwise).
+        """
+        passed = self._init_args[1]
+        out: dict[str, Any] = {}
+        for klass in type(self).__mro__:
+            init = klass.__dict__.get("__init__")
+            if init is None or klass is object:
+                continue
+            for name, p in inspect.signature(init).parameters.items():
+                if name in out or name == "self" or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                    continue
+                # the value in use (a subclass may set a base option's default itself), else as given
+                value = getattr(self, name, passed.get(name, p.default))
+                if not _plain(value):
+                    value = passed.get(name, p.default)
+                if value is not inspect.Parameter.empty and _plain(value):
+                    out[name] = value
+        return out
 
     def _feature_cache(self) -> FeatureCache | None:
         cache = getattr(self, "cache", None)
@@ -653,6 +702,16 @@ class IntrinsicReward(abc.ABC):
                 "Fix: load a file written by IntrinsicReward.save / state_dict() of this semi_reward version."
             )
         check_saved_spaces(state.get("modality_spaces"), self.modality_spaces(), what)
+        mine = self.hyperparameters()
+        differ = {k: (v, mine[k]) for k, v in saved_hyperparameters(state).items()
+                  if k in mine and k not in RUNTIME_OPTIONS and v != mine[k]}
+        if differ:
+            listed = ", ".join(f"{k}={saved!r} (here {have!r})" for k, (saved, have) in sorted(differ.items()))
+            passing = ", ".join(f"{k}={saved!r}" for k, (saved, _) in sorted(differ.items()))
+            raise ValueError(
+                f"{what} was trained with {listed}. Fix: build the reward with {passing}, or rebuild it "
+                "from the file with IntrinsicReward.load(path)."
+            )
         capacity = (state.get("buffer") or {}).get("capacity", self.buffer.capacity)
         if int(capacity) != self.buffer.capacity:
             raise ValueError(

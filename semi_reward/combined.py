@@ -199,8 +199,8 @@ class CombinedReward(IntrinsicReward):
         specs, states = [], []
         for name, weight, reward in self._parts:
             st = reward.state_dict(include_buffer=include_buffer)
-            specs.append({"name": name, "weight": weight, "class": st["class"],
-                          "init_args": st["init_args"], "init_kwargs": st["init_kwargs"]})
+            specs.append({"name": name, "weight": weight, "class": st["class"], "init_args": st["init_args"],
+                          "init_kwargs": st["init_kwargs"], "hyperparameters": st["hyperparameters"]})
             states.append(st)
         return {
             "format": 1,

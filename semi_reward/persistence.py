@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib
+import inspect
 import os
 import pickle
 import tempfile
@@ -224,7 +225,13 @@ def rebuild_reward(spec: Mapping[str, Any], base: type, device: str | torch.devi
         klass = getattr(klass, part)
     if not (isinstance(klass, type) and issubclass(klass, base)):
         raise TypeError(f"{what} holds a {spec['class']}, not a {base.__name__}")
-    kwargs = dict(spec["init_kwargs"])
+    from semi_reward.base import RUNTIME_OPTIONS, saved_hyperparameters
+
+    accepted = {name for k in klass.__mro__ if "__init__" in k.__dict__ and k is not object
+                for name in inspect.signature(k.__dict__["__init__"]).parameters}
+    # the options it was trained with, also those that were defaults then (a default may have changed)
+    kwargs = {k: v for k, v in saved_hyperparameters(spec).items() if k in accepted and k not in RUNTIME_OPTIONS}
+    kwargs.update(spec["init_kwargs"])
     if device is not None:
         kwargs["device"] = device
     return klass(*spec["init_args"], **kwargs)

@@ -292,7 +292,7 @@ def test_other_options_are_refused_before_anything_changes(tmp_path):
     target = trained("rnd", seed=2)
     before = {k: v.clone() for k, v in target.nets.state_dict().items()}
     observed = target.num_observed
-    with pytest.raises(ValueError, match="built with other options.*shape mismatch.*Fix:"):
+    with pytest.raises(ValueError, match="trained with feature_dim=16 \\(here 8\\).*Fix:"):
         target.load_file(tmp_path / "r16.pt")
     assert target.num_observed == observed
     assert all(torch.equal(before[k], v) for k, v in target.nets.state_dict().items())

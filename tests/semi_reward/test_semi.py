@@ -497,3 +497,27 @@ def test_default_schedule_learns_planted_incongruity_where_one_minibatch_a_round
         assert semi.num_updates == 48 and ratio > 1.5
     else:
         assert semi.num_updates == 12 and ratio < 1.3
+
+
+def test_a_file_keeps_the_options_it_was_trained_with(tmp_path):
+    """Defaults change (SEMI's temperature: 0.1, then 0.05); a file must not be read at the new one."""
+    env = GridAV()
+    semi = semi_for(env.observation_space, metadata=env.metadata)
+    assert semi.hyperparameters()["temperature"] == semi.temperature
+    state = semi.state_dict()
+    # a state of a file written before options were saved, by a reward built at the old default
+    legacy = {k: v for k, v in state.items() if k != "hyperparameters"}
+    legacy["init_kwargs"] = {k: v for k, v in legacy["init_kwargs"].items() if k != "temperature"}
+    with pytest.raises(ValueError, match=r"trained with temperature=0\.1 \(here 0\.05\).*temperature=0\.1"):
+        semi.load_state_dict(legacy)
+    from semi_reward.persistence import write_file
+
+    write_file(tmp_path / "old.pt", "reward", legacy)
+    back = IntrinsicReward.load(tmp_path / "old.pt")
+    assert back.temperature == 0.1  # rebuilt at the options it was trained with
+    # a file of today's format rebuilds at its own options whatever the defaults
+    hotter = semi_for(env.observation_space, metadata=env.metadata, temperature=0.3)
+    hotter.save(tmp_path / "hot.pt")
+    assert IntrinsicReward.load(tmp_path / "hot.pt").temperature == 0.3
+    with pytest.raises(ValueError, match=r"temperature=0\.3"):
+        semi.load_file(tmp_path / "hot.pt")
