@@ -278,7 +278,7 @@ def test_ctrl_c_checkpoints_the_running_runs_frees_their_locks_and_a_rerun_resum
 name = "stop"
 seeds = [0]
 [defaults]
-steps = 1280
+steps = 3840
 n_envs = 2
 n_steps = 64
 reward_kwargs = {batch_size = 32, buffer_size = 256, learning_starts = 32, train_freq = 32}
@@ -292,7 +292,8 @@ rewards = ["icm"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run = out / "g/SEMI-Paddle-AV-v0/icm/s0"
     deadline = time.monotonic() + 300
-    while not ((run / "progress.csv").exists() and len((run / "progress.csv").read_text().splitlines()) >= 3):
+    # signal after the first iteration, far from the run's end (30 iterations) even on a loaded machine
+    while not ((run / "progress.csv").exists() and len((run / "progress.csv").read_text().splitlines()) >= 2):
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
@@ -305,7 +306,7 @@ rewards = ["icm"]
     rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     assert (run / "result.json").exists()
-    assert len((run / "progress.csv").read_text().splitlines()) == 1 + 10
+    assert len((run / "progress.csv").read_text().splitlines()) == 1 + 30
 
 
 def test_a_run_without_a_finished_episode_still_reports_its_reward():
