@@ -53,8 +53,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from semi_reward.sb3.callbacks import find_intrinsic_wrapper
-from semi_reward.sb3.vec_env import VecIntrinsicReward
-from semi_reward.wrappers.common import copy_obs, with_rows_replaced
+from semi_reward.sb3.vec_env import VecIntrinsicReward, transition_ends
+from semi_reward.wrappers.common import copy_obs
 
 __all__ = ["RolloutIntrinsicReward", "ScoreRolloutCallback"]
 
@@ -99,18 +99,7 @@ class RolloutIntrinsicReward(VecIntrinsicReward):
             raise RuntimeError("RolloutIntrinsicReward.step() was called before reset(): the reward needs O_t. "
                                "Fix: call venv.reset() first (SB3 algorithms do).")
         next_obs = copy_obs(obs, "RolloutIntrinsicReward")
-        scored = next_obs
-        done_idx = np.flatnonzero(dones)
-        if done_idx.size:
-            missing = [int(i) for i in done_idx if infos[i].get("terminal_observation") is None]
-            if missing:
-                raise RuntimeError(
-                    f"env(s) {missing} are done but their info has no 'terminal_observation', so the step "
-                    "that ended the episode cannot be scored. Fix: wrap an SB3 DummyVecEnv/SubprocVecEnv "
-                    "(they set it), or keep any VecEnvWrapper in between from dropping that key."
-                )
-            scored = with_rows_replaced(next_obs, ((i, infos[i]["terminal_observation"]) for i in done_idx))
-        self._steps.append((self._last_obs, self._actions, scored))
+        self._steps.append((self._last_obs, self._actions, transition_ends(next_obs, dones, infos)))
         self._last_obs = next_obs
         for i, info in enumerate(infos):
             info["extrinsic_reward"] = float(rewards[i])

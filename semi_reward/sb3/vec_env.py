@@ -43,7 +43,23 @@ from semi_reward.wrappers.common import (
     with_rows_replaced,
 )
 
-__all__ = ["VecIntrinsicReward"]
+__all__ = ["VecIntrinsicReward", "transition_ends"]
+
+
+def transition_ends(next_obs: dict[str, np.ndarray], dones: np.ndarray, infos: list[dict]) -> dict[str, np.ndarray]:
+    """The observations each env's transition of this step ended in: ``next_obs``, with a done env's
+    row replaced by its ``infos[i]["terminal_observation"]`` (SB3 returns the reset one)."""
+    done_idx = np.flatnonzero(dones)
+    if not done_idx.size:
+        return next_obs
+    missing = [int(i) for i in done_idx if infos[i].get("terminal_observation") is None]
+    if missing:
+        raise RuntimeError(
+            f"env(s) {missing} are done but their info has no 'terminal_observation', so the step "
+            "that ended the episode cannot be scored. Fix: wrap an SB3 DummyVecEnv/SubprocVecEnv "
+            "(they set it), or keep any VecEnvWrapper in between from dropping that key."
+        )
+    return with_rows_replaced(next_obs, ((i, infos[i]["terminal_observation"]) for i in done_idx))
 
 
 class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
@@ -97,17 +113,7 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
                 "Fix: call venv.reset() first (SB3 algorithms do)."
             )
         next_obs = copy_obs(obs, "VecIntrinsicReward")
-        scored = next_obs
-        done_idx = np.flatnonzero(dones)
-        if done_idx.size:
-            missing = [int(i) for i in done_idx if infos[i].get("terminal_observation") is None]
-            if missing:
-                raise RuntimeError(
-                    f"env(s) {missing} are done but their info has no 'terminal_observation', so the step "
-                    "that ended the episode cannot be scored. Fix: wrap an SB3 DummyVecEnv/SubprocVecEnv "
-                    "(they set it), or keep any VecEnvWrapper in between from dropping that key."
-                )
-            scored = with_rows_replaced(next_obs, ((i, infos[i]["terminal_observation"]) for i in done_idx))
+        scored = transition_ends(next_obs, dones, infos)
         last, self._last_obs = self._last_obs, next_obs  # move on even if scoring raises
         r_int, comps = self.mixer(last, self._actions, scored)
         for i, info in enumerate(infos):
