@@ -10,7 +10,7 @@ if [ "${SEMI_RLLIB:-0}" = "1" ]; then
   SEMI_RLLIB=1 bash scripts/install.sh
   exec "${SEMI_RLLIB_VENV:-.venv-rllib}/bin/python" -m pytest -p no:cacheprovider \
     tests/semi_envs/test_envs.py tests/semi_reward/test_reward_core.py tests/semi_reward/test_reward_wrappers.py \
-    tests/semi_reward/rllib tests/semi_gym/test_rllib_backend.py "$@"
+    tests/semi_reward/rllib tests/semi_gym/test_rllib_backend.py tests/semi_gym/test_ray_cluster.py "$@"
 fi
 bash scripts/install.sh
 exec "${SEMI_VENV:-.venv}/bin/python" -m pytest -n 2 "$@"

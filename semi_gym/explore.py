@@ -127,6 +127,7 @@ class ExploreConfig:
     modalities: dict[str, str] | None = None
     vec: str = "dummy"
     backend: str = "sb3"
+    ray_address: str | None = None
     num_env_runners: int = 1
     num_envs_per_runner: int | None = None
     seed: int = 0
@@ -148,6 +149,9 @@ class ExploreConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(self, name)}.")
         if self.backend not in ("sb3", "rllib"):
             raise ValueError(f"--backend must be 'sb3' or 'rllib', got {self.backend!r}.")
+        if self.ray_address is not None and self.backend != "rllib":
+            raise ValueError("--ray-address joins a Ray cluster for --backend rllib; add --backend rllib, "
+                             "or drop --ray-address to train with SB3 in this process.")
         if self.num_env_runners < 0 or (self.num_envs_per_runner is not None and self.num_envs_per_runner < 1):
             raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
         if self.vec not in ("dummy", "subproc"):
@@ -638,6 +642,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vec", choices=("dummy", "subproc"), default=d.vec, help="SB3 vector env type")
     p.add_argument("--backend", choices=("sb3", "rllib"), default=d.backend,
                    help="training engine: Stable-Baselines3 PPO in this process, or Ray RLlib PPO on env runners")
+    p.add_argument("--ray-address", default=None,
+                   help="--backend rllib: join a running Ray cluster ('auto' or HOST:PORT, as `ray start --head` prints; "
+                   "default: $RAY_ADDRESS, else a local instance on loopback)")
     p.add_argument("--num-env-runners", type=int, default=d.num_env_runners,
                    help="RLlib env-runner processes (--backend rllib; 0 = step the envs in the driver)")
     p.add_argument("--num-envs-per-runner", type=int, default=None,

@@ -44,7 +44,7 @@ from semi_gym.explore import ExploreConfig, ExploreResult, _echo
 from semi_gym.outputs import plot_curve, write_csv, write_text
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
-           "LOOPBACK_ADDRESS", "init_local_ray", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
+           "LOOPBACK_ADDRESS", "init_local_ray", "join_ray", "cluster_resources", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
 
 #: the name under which :func:`make_env` is registered with ``ray.tune.registry.register_env``
 ENV_NAME = "semi_gym_env"
@@ -177,6 +177,44 @@ def init_local_ray(num_env_runners: int, num_cpus: int | None = None) -> None:
              runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
 
 
+def join_ray(address: str) -> dict[str, Any]:
+    """Connect this driver to a running Ray cluster (``"auto"`` or ``HOST:PORT``, as ``ray.init``
+    takes it) with the run's worker settings, and return what the cluster holds: its alive nodes
+    (address, CPUs, GPUs) and totals."""
+    import socket
+
+    import ray
+
+    host, _, port = address.rpartition(":")
+    if address != "auto" and "://" not in address and port.isdigit():
+        try:  # Ray retries an address where nothing listens for minutes: say so at once
+            socket.create_connection((host, int(port)), timeout=5).close()
+        except OSError as err:
+            raise ValueError(
+                f"--ray-address {address}: nothing answers there ({err}). Fix: start a cluster with `ray start "
+                "--head` and pass the address it prints, or drop --ray-address to run on a local instance."
+            ) from err
+    os.environ.setdefault("RAY_worker_niceness", "0")
+    try:
+        ray.init(address=address, log_to_driver=False, configure_logging=False,
+                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        raise ValueError(
+            f"--ray-address {address}: no Ray cluster could be joined there ({err}). Fix: start one with "
+            "`ray start --head` (the address it prints), or drop --ray-address to run on a local instance."
+        ) from err
+    return cluster_resources()
+
+
+def cluster_resources() -> dict[str, Any]:
+    """The connected Ray cluster's alive nodes (address, CPUs, GPUs) and its totals."""
+    import ray
+
+    nodes = [{"address": n["NodeManagerAddress"], "cpus": float(n["Resources"].get("CPU", 0)),
+              "gpus": float(n["Resources"].get("GPU", 0))} for n in ray.nodes() if n.get("Alive")]
+    return {"nodes": nodes, "cpus": sum(n["cpus"] for n in nodes), "gpus": sum(n["gpus"] for n in nodes)}
+
+
 def runner_layout(config: ExploreConfig) -> tuple[int, int, int]:
     """``(env runners, envs per runner, transitions per iteration)`` of a config."""
     runners = int(config.num_env_runners)
@@ -289,16 +327,22 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
     runners, per_runner, rollout = runner_layout(config)
     algo_config = build_algorithm_config(config, obs_space, act_space, meta)
 
+    address = config.ray_address or os.environ.get("RAY_ADDRESS") or None
     started = not ray.is_initialized()
-    if started:
+    if started and address:
+        join_ray(address)
+    elif started:
         init_local_ray(runners)
+    cluster = cluster_resources()
     register_env(ENV_NAME, make_env)
     out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "config.json", json.dumps(dataclasses.asdict(config), indent=2) + "\n")
+    write_text(out / "config.json", json.dumps({**dataclasses.asdict(config), "ray_cluster": cluster}, indent=2) + "\n")
     iterations = math.ceil(config.steps / rollout)
     echo(f"semi-explore: RLlib PPO on {config.env} with reward {config.reward!r} for {iterations} iterations of "
-         f"{rollout} steps ({runners} env runners x {per_runner} envs x {config.n_steps} steps); output {out}/")
+         f"{rollout} steps ({runners} env runners x {per_runner} envs x {config.n_steps} steps) on Ray "
+         f"{'at ' + address if address else 'started here'}: {len(cluster['nodes'])} node(s), "
+         f"{cluster['cpus']:g} CPUs, {cluster['gpus']:g} GPUs; output {out}/")
     algo = algo_config.build_algo()
     bar = None
     try:
