@@ -15,7 +15,8 @@ each term scored, then ``reward.observe`` called. A
 bad batch raises before any state changes. Rows that are not valid transitions (the fake
 ``NEXT_STEP`` autoreset step) are neither scored, stored, trained on nor counted by the
 normalizers; their intrinsic reward is 0. When every row is valid the batch goes to the reward as
-it is (no copy of the valid rows).
+it is (no copy of the valid rows). :meth:`RewardMixer.rollout` takes many steps at once (SB3's
+rollout scoring) with the same numbers.
 """
 
 from __future__ import annotations
@@ -264,9 +265,10 @@ class RewardMixer:
         actions, ``(T, num_envs)`` valid rows -> intrinsic rewards and components, ``(T, num_envs)``.
 
         The steps are scored and observed in chunks that end where step-by-step observing would
-        change the scores (:meth:`IntrinsicReward.score_changes`: a training round, a statistic), so every step is scored by the model that
-        calling this mixer once per step would have scored it with; then the normalizers run step
-        by step, as they would have. A chunk whose rows are all valid reaches the reward as views.
+        change the scores (:meth:`IntrinsicReward.score_changes`: a training round, a statistic),
+        so every step is scored by the model that calling this mixer once per step would have
+        scored it with; then the normalizers run step by step, as they would have. A chunk whose
+        rows are all valid reaches the reward as views.
         """
         actions = np.asarray(actions)
         valid = np.ones(actions.shape[:2], dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
