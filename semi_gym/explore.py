@@ -158,6 +158,8 @@ class ExploreConfig:
             raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
         if self.sde_sample_freq < 0:
             raise ValueError(f"--sde-sample-freq must be >= 0 (0: off), got {self.sde_sample_freq}.")
+        if self.sde_sample_freq and self.backend != "sb3":
+            raise ValueError("--sde-sample-freq is SB3's gSDE; drop it with --backend rllib.")
         if self.autocast not in ("auto", "on", "off"):
             raise ValueError(f"--autocast must be 'auto', 'on' or 'off', got {self.autocast!r}.")
         if self.score_per not in ("rollout", "step"):
