@@ -172,8 +172,10 @@ def init_local_ray(num_env_runners: int, num_cpus: int | None = None) -> None:
     import ray
 
     os.environ.setdefault("RAY_worker_niceness", "0")
-    ray.init(num_cpus=num_cpus or max(os.cpu_count() or 1, num_env_runners + 1), include_dashboard=False,
-             log_to_driver=False, configure_logging=False, _node_ip_address=LOOPBACK_ADDRESS,
+    # address="local": a new instance of this run's own, never a cluster that $RAY_ADDRESS or
+    # /tmp/ray/ray_current_cluster (left by any `ray start` on the machine) points to
+    ray.init(address="local", num_cpus=num_cpus or max(os.cpu_count() or 1, num_env_runners + 1),
+             include_dashboard=False, log_to_driver=False, configure_logging=False, _node_ip_address=LOOPBACK_ADDRESS,
              runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
 
 

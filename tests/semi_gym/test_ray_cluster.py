@@ -1,6 +1,7 @@
 """``semi-explore --backend rllib --ray-address``: a run joins a Ray cluster that the test starts
 itself on loopback (``ray start --head --block`` at 127.0.0.2, token auth as Ray 2.60 wants for a
-separate driver) and tears down by that process group, never by ``ray stop``."""
+separate driver) and tears down by that process group, never by ``ray stop``. A local instance
+started afterwards (``init_local_ray``) is a new one, not this cluster: the last test checks it."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -55,6 +57,10 @@ def head(tmp_path):
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
         log.close()
+        # `ray start` left its address for later ray.init() calls to find; it names a dead cluster now
+        current = Path(tempfile.gettempdir()) / "ray" / "ray_current_cluster"
+        if current.exists() and current.read_text().strip() == address:
+            current.unlink()
 
 
 def test_a_run_joins_the_cluster_and_reports_its_nodes(head, tmp_path):
@@ -74,3 +80,14 @@ def test_a_wrong_address_is_a_clear_error(tmp_path):
                            f"{LOOPBACK_ADDRESS}:{_free_port()}", *SMALL, "--out", str(tmp_path / "x")],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode != 0 and "nothing answers there" in done.stderr and "ray start --head" in done.stderr
+
+
+def test_a_local_start_after_a_cluster_is_its_own(head, tmp_path):
+    """``/tmp/ray/ray_current_cluster`` names the head; init_local_ray still starts its own instance."""
+    address, env = head
+    code = ("import ray; from semi_gym.rllib_backend import init_local_ray; init_local_ray(0, num_cpus=1); "
+            "print(ray.get_runtime_context().gcs_address)")
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    gcs = done.stdout.strip().splitlines()[-1]
+    assert gcs.startswith(f"{LOOPBACK_ADDRESS}:") and gcs != address
