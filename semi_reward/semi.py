@@ -39,7 +39,7 @@ badly its pairing fits among the **distinct** alternatives; a rare event, which 
 alternatives than a common situation, starts with a larger denominator.
 
 *Anchor with itself* (``n = k, m = i``): **dropped by default** (``include_self=False``), as in
-SimCLR-style losses. It would add the constant ``exp(1/tau)`` (about 22,000 at ``tau = 0.1``), the
+SimCLR-style losses. It would add the constant ``exp(1/tau)`` (about 22,000 at ``tau = 0.1``, 4.9e8 at the default 0.05), the
 largest term of the denominator, which flattens both the gradient and the reward's contrast
 between aligned and misaligned observations. ``include_self=True`` keeps it (the formula read
 literally).
