@@ -4,7 +4,7 @@
 # and the random policy at the old view (external_camera_0, no gripper box), which Table 1's
 # earlier campaigns compared with; and PPO on no reward and PPO + SEMI(PA) with the Gaussian's
 # mean unbounded (--no-bounded-mean), as semi-explore ran before it bounded the mean; <reward>-gsde8
-# explores with gSDE (--sde-sample-freq 8). A finished run (its curve written) is skipped, an interrupted
+# explores with gSDE (--sde-sample-freq 8); <reward>-t0.1 trains SEMI at its old temperature. A finished run (its curve written) is skipped, an interrupted
 # one resumes from its checkpoint, so a rerun picks up where it stopped.
 #   bash benchmarks/policy_check.sh [reward ...]  (default: none random semi-pa random-old-view none-unbounded semi-pa-unbounded)
 set -euo pipefail
@@ -18,6 +18,7 @@ for name in "${rewards[@]}"; do
   if [ "$name" = random-old-view ]; then reward=random; extra=(--env-kwargs '{"camera": "external_camera_0"}'); fi
   if [ "${name%-unbounded}" != "$name" ]; then reward="${name%-unbounded}"; extra=(--no-bounded-mean); fi
   if [ "${name%-gsde8}" != "$name" ]; then reward="${name%-gsde8}"; extra=(--sde-sample-freq 8); fi
+  if [ "${name%-t0.1}" != "$name" ]; then reward="${name%-t0.1}"; extra=(--reward-kwargs '{"temperature": 0.1}'); fi
   for seed in 0 1; do
     dir="$OUT/${name}_s${seed}"
     if [ -f "$dir/curve.png" ]; then echo "done: $dir"; continue; fi
