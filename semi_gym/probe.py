@@ -26,6 +26,9 @@ comparison                  flagged steps vs the others
                             placed it (``info["object_moved"]``)
 ``after touch``             Fetch: any step from the episode's first touch on (``info["episode_interaction"]``)
 ``gripper out of view``     Fetch: the gripper's grip site projects outside the image (``info["gripper_in_view"]``)
+``gripper away``            Fetch: the grip site is 15 cm or more from where the episode started it
+                            (``info["gripper_travel"]``; every episode starts it at the same place, so
+                            this asks whether a reward pays for leaving the most visited states)
 ``audible vs silent``       the new audio window is not exactly silent, vs silent steps
 ``event:<name>``            an arcade game's event of that type happened in the step (``info``)
 ``incongruent vs congruent``  among steps with a sounded event (audible, or made silent by the knob):
@@ -67,6 +70,9 @@ from semi_gym.outputs import replaced, write_csv, write_text
 __all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe", "view_footprint"]
 
 QUICK = {"train_steps": 768, "heldout_steps": 256, "num_envs": 4}
+
+#: The ``gripper away`` flag: the grip site at least this far (metres) from its episode start.
+GRIPPER_AWAY = 0.15
 
 
 @dataclass
@@ -241,6 +247,8 @@ def _record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int,
         put("object moved", info["object_moved"])
     if "gripper_in_view" in info:
         put("gripper out of view", ~np.asarray(info["gripper_in_view"], bool))
+    if "gripper_travel" in info:
+        put("gripper away", np.asarray(info["gripper_travel"], float) >= GRIPPER_AWAY)
     if "incongruent" in info:
         put("incongruent", info["incongruent"])
     events = info.get("events")
@@ -279,7 +287,7 @@ def comparisons(flags: Mapping[str, np.ndarray], min_count: int = 10) -> dict[st
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     n = len(next(iter(flags.values()))) if flags else 0
     everything = np.ones(n, bool)
-    for name in ("interaction", "object moved", "after touch", "gripper out of view"):
+    for name in ("interaction", "object moved", "after touch", "gripper out of view", "gripper away"):
         if name in flags:
             out[name] = (flags[name], everything)
     if "audible" in flags:

@@ -15,8 +15,8 @@ Example:
     ((64, 64, 3), dtype('uint8'), (64, 64, 1), dtype('float32'))
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     >>> sorted(info)  # doctest: +NORMALIZE_WHITESPACE
-    ['episode_interaction', 'episode_interaction_per_object', 'gripper_in_view', 'interaction',
-     'interaction_per_object', 'is_success', 'object_moved']
+    ['episode_interaction', 'episode_interaction_per_object', 'gripper_in_view', 'gripper_travel',
+     'interaction', 'interaction_per_object', 'is_success', 'object_moved']
     >>> env.unwrapped.metadata["modalities"]
     {'rgb': 'image', 'depth': 'depth'}
     >>> env.close()
@@ -166,6 +166,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
     | `episode_interaction_per_object` | the same per object |
     | `object_moved` | `True` if an object lies at least 2 cm (:data:`MOVED_DISTANCE`, in the table plane) from where the episode placed it (Reach: always False) |
     | `gripper_in_view` | `True` if the gripper's grip site projects inside the observation image |
+    | `gripper_travel` | distance in metres of the grip site from where the episode started it (every episode starts it at the same place) |
 
     Touches are read from MuJoCo contact sensors after every one of the 20 physics substeps of a
     step (states 1..20 of the step; state 0 is the previous step's last), so a touch shorter than a
@@ -372,6 +373,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             [model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n)] for n in self.sim.object_names],
             dtype=np.int64)
         self._spawn_xy = np.zeros((self._n_objects, 2))
+        self._grip_start = np.zeros(3)
 
         lo, hi = self._depth_bounds()
         obs_spaces: dict[str, spaces.Space] = {
@@ -435,13 +437,14 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             np.clip(self.sim.data.mocap_pos[0], self._box[0], self._box[1], out=self.sim.data.mocap_pos[0])
 
     def _view_flags(self) -> dict[str, bool]:
-        """``object_moved`` and ``gripper_in_view`` of the current state."""
+        """``object_moved``, ``gripper_in_view`` and ``gripper_travel`` of the current state."""
         d = self.sim.data
         moved = bool(self._n_objects) and bool(
             np.any(np.linalg.norm(d.xpos[self._object_bodies, :2] - self._spawn_xy, axis=1) >= MOVED_DISTANCE))
         h, w = self.image_size
         _, inside = project(d.site_xpos[self._grip_site][None], *camera_pose(self.sim.model, d, self._camera_id), w, h)
-        return {"object_moved": moved, "gripper_in_view": bool(inside[0])}
+        travel = float(np.linalg.norm(d.site_xpos[self._grip_site] - self._grip_start))
+        return {"object_moved": moved, "gripper_in_view": bool(inside[0]), "gripper_travel": travel}
 
     def view_report(self) -> dict[str, float]:
         """What the observation camera shows of the goal object and the goal in the current state.
@@ -514,6 +517,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         self._episode_touch = False
         self._episode_touch_obj = np.zeros(self._n_objects, dtype=bool)
         self._spawn_xy = self.sim.data.xpos[self._object_bodies, :2].copy()
+        self._grip_start = self.sim.data.site_xpos[self._grip_site].copy()
         info = {
             "is_success": self.sim._is_success(state["achieved_goal"], self.sim.goal),
             "interaction": False,

@@ -413,6 +413,20 @@ def test_object_moved_after_a_push_and_not_for_an_untouched_block():
     env.close()
 
 
+def test_gripper_travel_is_the_grip_sites_distance_from_its_episode_start():
+    env = FetchRGBDEnv("push", include_state=True)
+    obs, info = env.reset(seed=3)
+    start = obs["observation"][:3].copy()
+    assert info["gripper_travel"] == 0.0
+    for _ in range(6):  # straight up, away from the block
+        obs, _, _, _, info = env.step(np.array([0, 0, 1, 0], np.float32))
+    assert info["gripper_travel"] == pytest.approx(np.linalg.norm(obs["observation"][:3] - start), abs=1e-6)
+    assert info["gripper_travel"] > 0.1
+    obs, info = env.reset(seed=4)  # every episode starts the gripper at the same place
+    assert info["gripper_travel"] == 0.0 and np.allclose(obs["observation"][:3], start)
+    env.close()
+
+
 def test_gripper_box_keeps_the_gripper_in_view():
     rng = np.random.default_rng(0)
     boxed = FetchRGBDEnv("push", include_state=True)

@@ -43,6 +43,20 @@ def test_collect_marks_autoreset_steps_and_reads_event_flags():
     assert flagged.sum() > 10 and (pool & ~flagged).sum() > 10
 
 
+def test_fetch_flags_from_the_vector_infos():
+    from semi_gym.probe import GRIPPER_AWAY, _record_flags
+
+    flags: dict = {}
+    info = {"object_moved": [True, False, False], "gripper_in_view": [True, False, True],
+            "gripper_travel": [0.0, GRIPPER_AWAY, GRIPPER_AWAY - 1e-6], "episode_interaction": [False, True, False]}
+    _record_flags(flags, info, 1, 2, 3)
+    assert flags["object moved"][1].tolist() == [True, False, False]
+    assert flags["gripper out of view"][1].tolist() == [False, True, False]
+    assert flags["gripper away"][1].tolist() == [False, True, False]
+    assert flags["after touch"][1].tolist() == [False, True, False]
+    assert not flags["gripper away"][0].any()  # other steps untouched
+
+
 def test_probe_quick_writes_tables_and_resumes(tmp_path, capsys):
     args = ["--env", "SEMI/MazeChase-AV-v0", "--rewards", "semi-pa,rnd", "--quick", "--out", str(tmp_path),
             "--env-kwargs", '{"incongruity": 0.3}']
