@@ -1,6 +1,6 @@
 """Throughput of the SEMI/Fetch*-RGBD-v0 environments against the naive path and physics only.
 
-For every id and image size, three variants step the same task with the same random actions, in
+For every id and image size, five variants step the same task with the same random actions, in
 interleaved rounds (the median round is reported, so a burst of load from other processes hits
 all variants alike):
 
@@ -8,6 +8,8 @@ all variants alike):
   the simplified render copy (the state vector is not computed: it is not observed);
 * ``fast_state``: the same with ``include_state=True`` (pays for gymnasium-robotics' state
   vector, as the two baselines do);
+* ``sound``: the id's ``-RGBDA`` twin (``sound=True``): ``fast`` plus the contact sound, every
+  substep's contacts read and the step's audio synthesized;
 * ``naive``: the stock gymnasium-robotics ``Fetch*-v4`` env (Push3: its simulation without
   images) plus gymnasium's ``MujocoRenderer`` (what gymnasium-robotics renders with) on the same
   camera, RGB and depth in two ``render`` calls, goal marker placed by ``_render_callback``;
@@ -140,6 +142,7 @@ def bench_id(env_id: str, size: int, steps: int, rounds: int, seed: int, camera:
     variants = {
         "fast": _Gym(fast_env),
         "fast_state": _Gym(gym.make(env_id, include_state=True, **options)),
+        "sound": _Gym(gym.make(env_id, sound=True, **options)),
         "naive": _Naive(task, size, camera),
         "physics": _Gym(_raw_env(task)),
     }
@@ -168,6 +171,8 @@ def bench_id(env_id: str, size: int, steps: int, rounds: int, seed: int, camera:
         "wall_fast_over_physics": round(wall_med["fast"] / wall_med["physics"], 3),
         "fast_steps_per_s": round(med["fast"], 1),
         "fast_state_steps_per_s": round(med["fast_state"], 1),
+        "sound_steps_per_s": round(med["sound"], 1),
+        "sound_cost_over_fast": round(med["fast"] / med["sound"], 3),
         "naive_steps_per_s": round(med["naive"], 1),
         "physics_steps_per_s": round(med["physics"], 1),
         "fast_over_naive": round(med["fast"] / med["naive"], 2),
@@ -237,7 +242,7 @@ def main(argv: list[str] | None = None) -> dict:
     rows = []
     header = (
         f"{'id':32s} {'px':>3s} {'fast/s':>8s} {'+state/s':>8s} {'naive/s':>8s} {'phys/s':>8s} "
-        f"{'fast/naive':>10s} {'fast/phys':>9s} {'+state/phys':>11s}"
+        f"{'fast/naive':>10s} {'fast/phys':>9s} {'+state/phys':>11s} {'+sound/s':>8s} {'sound cost':>10s}"
     )
     print(header)
     print("-" * len(header))
@@ -249,7 +254,8 @@ def main(argv: list[str] | None = None) -> dict:
                 f"{env_id:32s} {size:3d} {row['fast_steps_per_s']:8.1f} {row['fast_state_steps_per_s']:8.1f} "
                 f"{row['naive_steps_per_s']:8.1f} {row['physics_steps_per_s']:8.1f} "
                 f"{row['fast_over_naive']:10.2f} {row['fast_over_physics']:9.3f} "
-                f"{row['fast_state_over_physics']:11.3f}",
+                f"{row['fast_state_over_physics']:11.3f} {row['sound_steps_per_s']:8.1f} "
+                f"{row['sound_cost_over_fast']:10.3f}",
                 flush=True,
             )
     if vector:

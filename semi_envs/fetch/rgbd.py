@@ -40,6 +40,7 @@ from gymnasium.utils import EzPickle  # noqa: E402
 
 from semi_envs.fetch.push3 import FetchPush3Sim  # noqa: E402
 from semi_envs.fetch.renderer import RGBDRenderer  # noqa: E402
+from semi_envs.fetch.sound import ContactSound  # noqa: E402
 from semi_envs.fetch.tasks import (  # noqa: E402
     FINGER_BODIES,
     GRIPPER_BODIES,
@@ -89,6 +90,15 @@ _GRIPPER_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(
 )  # gripper pointing down (Fetch default)
 
 
+def _child_generator(rng: np.random.Generator) -> np.random.Generator:
+    """A generator of its own from ``rng``'s seed (its seed sequence's next child), leaving ``rng``'s
+    stream untouched; a generator without a seed sequence gives one draw instead."""
+    seq = getattr(rng.bit_generator, "seed_seq", None)
+    if isinstance(seq, np.random.SeedSequence):
+        return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, 0x50D)))
+    return np.random.default_rng(rng.integers(2**63))
+
+
 def _check_size(name: str, value: int | Sequence[int]) -> tuple[int, int]:
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         h = w = int(value)
@@ -124,12 +134,13 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
     |-----|-------|---------|
     | `rgb` | `Box(0, 255, (H, W, 3), uint8)` | colour image from `camera` |
     | `depth` | `Box(lo, hi, (H, W, 1), float32)` | distance along the optical axis, clipped to `depth_range` (background and sky read `hi`); metres by default, see `depth_units` |
+    | `audio` | `Box(-1, 1, (L,), float32)` | only with `sound=True` (the `-RGBDA` ids): the contact sound of the step's 20 substeps, L = 640 at the default 16 kHz (:mod:`semi_envs.fetch.sound`); silent when nothing touches or slides, and at reset |
     | `observation` | `Box(-inf, inf, (n,), float64)` | gymnasium-robotics state vector (n = 10 Reach, 25 Push/PickAndPlace/Slide, 55 Push3) |
     | `achieved_goal` | `Box(-inf, inf, (3,), float64)` | gripper (Reach) or goal-object position |
     | `desired_goal` | `Box(-inf, inf, (3,), float64)` | goal position (the red sphere in the images) |
 
-    ``metadata["modalities"]`` is ``{"rgb": "image", "depth": "depth"}``, plus
-    ``"observation": "vector"`` with ``include_state=True``. The goals are not modalities (they are
+    ``metadata["modalities"]`` is ``{"rgb": "image", "depth": "depth"}``, plus ``"audio": "audio"``
+    with ``sound=True`` and ``"observation": "vector"`` with ``include_state=True``. The goals are not modalities (they are
     what HER relabels, not a sense), so a reward wrapper that reads ``metadata["modalities"]``
     ignores them.
 
@@ -211,6 +222,13 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             multisampling, for videos.
         fast_render: use the simplified render copy for observations (default). ``False`` draws
             the full scene with one pass (slower, for checking fidelity).
+        sound: add the ``audio`` observation, the contact sound (:mod:`semi_envs.fetch.sound`:
+            impacts ring each body's modes, sliding contacts scrape). Its noise has a generator
+            of its own, drawn from the reset's seed, so the task's episodes are those of the
+            silent env with the same seed.
+        sample_rate: audio samples per second (4,000-48,000; default 16,000, as the arcade games).
+        motor_hum: add the arm's motor hum to the sound (needs ``sound=True``): a buzz that grows
+            with the joints' speed, the constant background sound of a real robot.
 
     Raises:
         ValueError: unknown option value, image size < 1, unknown camera, bad depth range.
@@ -242,6 +260,9 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         render_camera: str = "free",
         fast_render: bool = True,
         gripper_box: bool | None = None,
+        sound: bool = False,
+        sample_rate: int = 16_000,
+        motor_hum: bool = False,
         **unknown: Any,
     ) -> None:
         if unknown:
@@ -249,7 +270,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
                 "task", "reward_type", "image_size", "camera", "depth_range", "depth_units",
                 "include_state", "gripper_rotation", "max_rotation", "rotation_limit",
                 "interaction_with", "render_mode", "render_size", "render_camera", "fast_render",
-                "gripper_box",
+                "gripper_box", "sound", "sample_rate", "motor_hum",
             ]  # fmt: skip
             msgs = []
             for key in unknown:
@@ -277,11 +298,14 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             render_camera=render_camera,
             fast_render=fast_render,
             gripper_box=gripper_box,
+            sound=sound,
+            sample_rate=sample_rate,
+            motor_hum=motor_hum,
         )
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}: use one of {list(TASKS)}.")
         for name, value in (("include_state", include_state), ("gripper_rotation", gripper_rotation),
-                            ("fast_render", fast_render)):
+                            ("fast_render", fast_render), ("sound", sound), ("motor_hum", motor_hum)):
             if not isinstance(value, (bool, np.bool_)):
                 raise TypeError(f"{name} must be True or False, got {value!r}. Fix: pass {name}=True or {name}=False.")
         for name, value in (("camera", camera), ("render_camera", render_camera)):
@@ -290,6 +314,10 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
                     f"{name} must be a camera name (str), got {value!r}. Fix: e.g. {name}='external_camera_0' "
                     "(cameras of the scene: external_camera_0, head_camera_rgb, gripper_camera_rgb, lidar)."
                 )
+        if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, np.integer)) or not 4000 <= sample_rate <= 48000:
+            raise ValueError(f"sample_rate={sample_rate!r} must be an int in [4000, 48000] Hz, e.g. 16000.")
+        if motor_hum and not sound:
+            raise ValueError("motor_hum=True needs sound=True (the hum is part of the audio observation).")
         if reward_type not in ("sparse", "dense"):
             raise ValueError(
                 f"unknown reward_type {reward_type!r}: use 'sparse' (default) or 'dense'."
@@ -381,6 +409,15 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             "depth": spaces.Box(lo, hi, (h, w, 1), np.float32),
         }
         modalities = {"rgb": "image", "depth": "depth"}
+        self._sound: ContactSound | None = None
+        self._sound_rng: np.random.Generator | None = None
+        if sound:
+            self._sound = ContactSound(model, int(sample_rate), self.sim.n_substeps, motor_hum=bool(motor_hum))
+            obs_spaces["audio"] = spaces.Box(-1.0, 1.0, (self._sound.window,), np.float32)
+            modalities["audio"] = "audio"
+        self.sound, self.motor_hum = bool(sound), bool(motor_hum)
+        self.sample_rate = int(sample_rate) if sound else None
+        self._audio = np.zeros(self._sound.window if sound else 0, np.float32)
         if self.include_state:
             for key, space in self.sim.observation_space.spaces.items():
                 obs_spaces[key] = space
@@ -484,14 +521,20 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         acc, view = self._touch_acc, self._touch_view
         acc[:] = 0.0
         step = mujoco.mj_step
+        sound = self._sound
         for k in range(sim.n_substeps):
             step(m, d)
             if k:  # sensors of mj_step k describe state k (state 0 was counted by the last step)
                 np.add(acc, view, out=acc)
+                if sound is not None:
+                    sound.read(d, k - 1)
         sim._step_callback()
         if not sim.block_gripper:
             mujoco.mj_forward(m, d)  # positions of the final state, for the image and its contacts
         np.add(acc, view, out=acc)
+        if sound is not None:
+            sound.read(d, sim.n_substeps - 1)
+            self._audio = sound.render()
         if self._n_objects == 0:
             return np.zeros(0, dtype=bool)
         counts = acc.reshape(self._n_objects, -1)[:, self._part_cols]
@@ -500,6 +543,8 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
     def _observe(self, state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         rgb, depth = self._obs_renderer.render(self.sim.data)
         full = {"rgb": rgb, "depth": self._convert_depth(depth)}
+        if self._sound is not None:
+            full["audio"] = self._audio
         if self.include_state:
             full.update(state)
         return {k: full[k] for k in self._obs_keys}
@@ -518,6 +563,11 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         self._episode_touch_obj = np.zeros(self._n_objects, dtype=bool)
         self._spawn_xy = self.sim.data.xpos[self._object_bodies, :2].copy()
         self._grip_start = self.sim.data.site_xpos[self._grip_site].copy()
+        if self._sound is not None:
+            if seed is not None or self._sound_rng is None:
+                self._sound_rng = _child_generator(self.np_random)
+            self._sound.reset(self.sim.data, self._sound_rng)
+            self._audio = np.zeros(self._sound.window, np.float32)
         info = {
             "is_success": self.sim._is_success(state["achieved_goal"], self.sim.goal),
             "interaction": False,
