@@ -32,13 +32,13 @@ def quarters(path: Path) -> list[float]:
     return out
 
 
-def rollout(agent_path: Path | None, seed: int, env_kwargs: dict, episodes: int = 16) -> dict:
+def rollout(agent_path: Path | None, seed: int, env_kwargs: dict, episodes: int = 16, env_id: str = ENV) -> dict:
     """Episodes of the trained agent (or of uniform random actions) on the run's env: view, touches, actions, frames."""
     import gymnasium as gym
 
     import semi_envs  # noqa: F401
 
-    env = gym.make(ENV, **env_kwargs)
+    env = gym.make(env_id, **env_kwargs)
     model = None
     if agent_path is not None:
         from stable_baselines3 import PPO
@@ -84,8 +84,9 @@ def main() -> None:
         reward, seed = run.name.rsplit("_s", 1)
         q = quarters(run / "progress.csv")
         agent = run / "agent.zip"
-        env_kwargs = json.loads((run / "config.json").read_text()).get("env_kwargs", {})
-        r = rollout(agent if agent.exists() else None, int(seed), env_kwargs)
+        config = json.loads((run / "config.json").read_text())
+        env_kwargs = config.get("env_kwargs", {})
+        r = rollout(agent if agent.exists() else None, int(seed), env_kwargs, env_id=config.get("env", ENV))
         frames = r.pop("frames")
         if frames:
             fig, axes = plt.subplots(1, len(frames), figsize=(1.6 * len(frames), 1.8))
@@ -97,7 +98,7 @@ def main() -> None:
             plt.close(fig)
         runs[run.name] = {"reward": reward, "seed": int(seed), "env_kwargs": env_kwargs, "quarters": q, "iterations": sum(1 for _ in (run / "progress.csv").open()) - 1, **r}
     lines = ["# Fetch policy check (`bash benchmarks/policy_check.sh`, then `python benchmarks/policy_check.py`)", "",
-             f"`{ENV}` at its defaults, `semi-explore` defaults, 65,536 steps a run. Interaction rate per quarter of "
+             f"`{ENV}` (`-rgbda` runs: `SEMI/FetchPush-RGBDA-v0`, with contact sound) at its defaults, `semi-explore` defaults, 65,536 steps a run. Interaction rate per quarter of "
              "training; then 16 episodes of the final policy: interaction rate, steps with the gripper out of view, "
              "mean action (x, y, z) sampled and deterministic.", "",
              "| run | iterations | rate per quarter | final policy: rate | out of view | mean action | deterministic |",

@@ -40,6 +40,9 @@ SEEDS = ("0", "1", "2")
 #: name -> semi-probe arguments
 CAMPAIGN: dict[str, list[str]] = {
     "FetchPush-RGBD": ["--env", "SEMI/FetchPush-RGBD-v0", "--scripted", "0.5"],
+    # with and without the contact sound, on the same episodes (the sound draws from its own generator)
+    "FetchPush-RGBDA": ["--env", "SEMI/FetchPush-RGBDA-v0", "--scripted", "0.3"],
+    "FetchPush-RGBD-scripted0.3": ["--env", "SEMI/FetchPush-RGBD-v0", "--scripted", "0.3"],
     **{g: ["--env", f"SEMI/{g}-AV-v0"] for g in GAMES},
     **{f"{g}-incongruity0.2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}']
        for g in GAMES if g != "Paddle"},
@@ -47,8 +50,8 @@ CAMPAIGN: dict[str, list[str]] = {
     **{f"{g}-incongruity0.2-stack2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}',
                                       "--frame-stack", "2"] for g in GAMES if g != "Paddle"},
 }
-KEY_COMPARISONS = ("interaction", "audible vs silent", "incongruent vs congruent",
-                   "incongruent vs congruent, same sound")
+KEY_COMPARISONS = ("interaction", "object moved", "after touch", "touching vs sounded", "audible vs silent",
+                   "incongruent vs congruent", "incongruent vs congruent, same sound")
 
 
 def run_campaign(names: list[str], rewards: str, seeds: list[str], jobs: int, suffix: str = "",

@@ -30,6 +30,9 @@ comparison                  flagged steps vs the others
                             (``info["gripper_travel"]``; every episode starts it at the same place, so
                             this asks whether a reward pays for leaving the most visited states)
 ``audible vs silent``       the new audio window is not exactly silent, vs silent steps
+``touching vs sounded``     Fetch with sound (``-RGBDA``): among sounded steps, those where a finger
+                            touched an object vs the others (the fingers on the table, the block
+                            sliding or falling)
 ``event:<name>``            an arcade game's event of that type happened in the step (``info``)
 ``incongruent vs congruent``  among steps with a sounded event (audible, or made silent by the knob):
                             the incongruity knob swapped or dropped a sound (``info["incongruent"]``),
@@ -292,6 +295,8 @@ def comparisons(flags: Mapping[str, np.ndarray], min_count: int = 10) -> dict[st
             out[name] = (flags[name], everything)
     if "audible" in flags:
         out["audible vs silent"] = (flags["audible"], everything)
+        if "interaction" in flags:  # Fetch with sound: a touch against the other sounds (the table)
+            out["touching vs sounded"] = (flags["interaction"], flags["audible"])
     for name, mask in flags.items():
         if name.startswith("event:"):
             out[name] = (mask, everything)
