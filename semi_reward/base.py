@@ -793,20 +793,7 @@ class IntrinsicReward(abc.ABC):
                 have = {k: observation_space.spaces.get(k) for k in keys} if isinstance(observation_space, spaces.Dict) else {}
                 check_saved_spaces(keys, have, what)
         obj = rebuild_reward(state, cls, device, what=what)
-        try:
-            obj.check_state_dict(state, what)
-        except ValueError as err:
-            # Files saved before the baselines' audio encoder became log-mel (no "audio_encoder"
-            # argument saved) hold SEMI's STFT audio encoder: rebuild with it.
-            kwargs = dict(state["init_kwargs"])
-            if "audio_encoder" in kwargs or "audio_encoder" not in inspect.signature(type(obj).__init__).parameters:
-                raise
-            kwargs["audio_encoder"] = "stft"
-            obj = rebuild_reward({**state, "init_kwargs": kwargs}, cls, device, what=what)
-            try:
-                obj.check_state_dict(state, what)
-            except ValueError:
-                raise err from None
+        obj.check_state_dict(state, what)
         obj.load_state_dict(state)
         return obj
 

@@ -264,16 +264,3 @@ def check_term_weight(weight: Any, name: str, spec: str | None = None) -> None:
         raise ValueError(f"weight of {name!r}{where} is 0, so the term would do nothing. Fix: drop it from the spec.")
 
 
-#: names that lived in this module before :mod:`semi_reward.registry` held them
-_MOVED_TO_REGISTRY = frozenset({"make_reward", "parse_spec", "register_reward", "unregister_reward", "available_rewards"})
-
-
-def __getattr__(name: str) -> Any:
-    # `from semi_reward.combined import make_reward` keeps working (imported lazily: the
-    # registry imports this module)
-    if name in _MOVED_TO_REGISTRY:
-        import semi_reward.registry as registry
-
-        return getattr(registry, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-

@@ -195,8 +195,11 @@ def read_file(path: str | os.PathLike, kind: str, caller: str) -> dict:
             f"{caller}: {os.fspath(path)!r} holds {KINDS[got][0]}, not {KINDS[kind][0]}. "
             f"Fix: read it with {KINDS[got][1]}."
         )
-    if "semi_reward_file" not in obj:  # written before files were tagged: no checksum to verify
-        return dict(obj)
+    if "semi_reward_file" not in obj:
+        raise DamagedFileError(
+            f"{caller}: {os.fspath(path)!r} holds a bare state without the semi_reward file tag and "
+            f"checksum (a torch.save of a state_dict?). {fix}"
+        )
     if int(obj.get("file_format", -1)) > FILE_FORMAT:
         raise ValueError(
             f"{caller}: {os.fspath(path)!r} has file format {obj.get('file_format')}, newer than this "

@@ -54,11 +54,8 @@ import numpy as np
 import torch
 from ray.rllib.core.rl_module.torch import TorchRLModule
 
-try:
-    from semi_reward.registry import make_reward
-except ImportError:  # releases before the registry module: make_reward lived beside CombinedReward
-    from semi_reward.combined import make_reward
 from semi_reward.normalization import RewardNormalizer, RunningMeanStd
+from semi_reward.registry import make_reward
 from semi_reward.wrappers.common import check_mixing
 
 __all__ = ["IntrinsicRewardModule", "REWARD_MODULE_ID", "stack_observations"]

@@ -139,10 +139,10 @@ def test_identical_audio_for_identical_seeds_and_the_silent_twins_episodes():
 
     a, b = run("SEMI/FetchPush-RGBDA-v0", 5), run("SEMI/FetchPush-RGBDA-v0", 5)
     assert any(_loud(o["audio"]) > 0 for o in a)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x["audio"], y["audio"])
     silent = run("SEMI/FetchPush-RGBD-v0", 5)  # the sound draws nothing from the task's generator
-    for x, y in zip(a, silent):
+    for x, y in zip(a, silent, strict=True):
         np.testing.assert_array_equal(x["rgb"], y["rgb"])
 
 

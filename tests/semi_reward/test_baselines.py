@@ -19,6 +19,7 @@ from semi_reward.baseline_encoders import (
 from semi_reward.encoders import AudioEncoder, ConvEncoder
 from semi_reward.feature_cache import FeatureCache
 from semi_reward.layers import EnsembleMLP
+from semi_reward.persistence import DamagedFileError
 from semi_reward.running_stats import ModalityNormalizer
 
 IMG = spaces.Box(0, 255, (16, 16, 3), np.uint8)
@@ -577,14 +578,7 @@ def test_icm_fused_epoch_with_repeated_frames_still_covers_every_row():
     assert metrics["icm/updates"] == 2.0 and np.isfinite(scores["total"]).all()
 
 
-def test_files_saved_with_the_stft_audio_encoder_still_load(tmp_path):
-    # before the log-mel encoder, no "audio_encoder" argument was saved: such files hold STFT nets
-    rng = np.random.default_rng(27)
-    old = make("rnd", space=AV_SPACE, audio_encoder="stft")
-    state = old.state_dict()
-    del state["init_kwargs"]["audio_encoder"]
-    torch.save(state, tmp_path / "old.pt")
-    loaded = IntrinsicReward.load(tmp_path / "old.pt")
-    assert type(loaded.nets["target"].encoders["audio"]) is AudioEncoder
-    o = obs_batch(4, rng, AV_SPACE)
-    np.testing.assert_allclose(loaded.score(None, None, o)["total"], old.score(None, None, o)["total"], rtol=1e-6)
+def test_a_bare_state_dict_file_is_refused_with_the_fix(tmp_path):
+    torch.save(make("rnd", space=AV_SPACE).state_dict(), tmp_path / "bare.pt")
+    with pytest.raises(DamagedFileError, match="without the semi_reward file tag"):
+        IntrinsicReward.load(tmp_path / "bare.pt")
