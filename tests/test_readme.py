@@ -14,10 +14,16 @@ def test_the_example_runs(tmp_path, monkeypatch, capsys):
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     assert len(code.splitlines()) <= 22
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README.md", "exec"), {})
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
     printed = capsys.readouterr().out.split("\n")
-    assert 0.0 <= float(printed[1]) <= 1.0  # the alignment accuracy of a reward that has trained
-    assert (tmp_path / "reward.pt").exists()
+    # the reward has trained (one round of 4 minibatches): its alignment beats chance (0.55 vs 0.12)
+    accuracy, chance = float(printed[1]), scope["envs"].metrics["semi/alignment_chance"]
+    assert accuracy == scope["envs"].metrics["semi/alignment_accuracy"] and accuracy > 2.5 * chance
+    assert len(printed[0].strip("[]").split()) == 4  # one raw perceptual component per env
+    trained = scope["reward"].num_observed
+    scope["envs"].load(tmp_path / "reward.pt")  # the file holds the trained reward
+    assert scope["reward"].num_observed == trained == 400  # 100 steps of 4 envs
 
 
 def test_the_front_page_is_short_and_its_links_resolve():
