@@ -10,6 +10,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+#: ``benchmarks/results``, relative to the current folder (the repository when run as documented),
+#: so that what the scripts record points into the repository, not at one machine's disk
+RESULTS = Path(os.path.relpath(Path(__file__).resolve().parent / "results"))
+
 
 def machine() -> dict[str, Any]:
     """The machine and the moment: CPUs, platform, Python, load average, UTC time."""

@@ -29,15 +29,12 @@ cache and flatter them).
   constructor steps it 2,560 times to initialise its observation normalizer; not timed).
 
 rllte-core cannot be installed beside this project's pins (it pins ``seaborn==0.12.2``; a plain
-install downgrades gymnasium to 1.0.0), so it lives in its own venv::
+install downgrades gymnasium to 1.0.0), so it lives in its own venv, ``.venv-rllte``::
 
-    python3 -m venv /work/venv-rllte
-    /work/venv-rllte/bin/pip install torch==2.13.0
-    /work/venv-rllte/bin/pip install --no-deps rllte-core==1.0.1
-    /work/venv-rllte/bin/pip install termcolor pynvml==11.5.0 gymnasium==1.4.0 numpy
+    SEMI_RLLTE=1 bash scripts/install.sh
 
 and this script drives it as a persistent worker subprocess (``--rllte-python``; default: this
-interpreter when it can ``import rllte``, else ``$RLLTE_PYTHON``). Both sides are measured in the
+interpreter when it can ``import rllte``, else ``$RLLTE_PYTHON``, else ``.venv-rllte``). Both sides are measured in the
 same run, interleaved cycle by cycle (the order rotates each cycle), with the same torch thread
 count; the first ``--warmup`` cycles are discarded and the table reports the median (and best)
 over the rest. Timings on a shared machine are noisy: compare the ratios. Each cycle is timed by
@@ -47,7 +44,7 @@ table gives both ratios.
 
 Usage::
 
-    python benchmarks/bench_rewards.py --rllte-python /work/venv-rllte/bin/python
+    python benchmarks/bench_rewards.py
     python benchmarks/bench_rewards.py --repeats 3 --rewards icm,rnd   # quicker
     python benchmarks/bench_rewards.py --warmup 10 --modes rollout,fused   # replay buffers full first
 
@@ -195,6 +192,8 @@ class RllteClient:
 
 
 def find_rllte_python(arg: str | None) -> str | None:
+    """``--rllte-python``, else this interpreter if it imports rllte, else ``$RLLTE_PYTHON``, else the
+    project's ``.venv-rllte`` (``SEMI_RLLTE=1 bash scripts/install.sh``) when it exists."""
     if arg:
         return arg
     try:
@@ -202,7 +201,9 @@ def find_rllte_python(arg: str | None) -> str | None:
 
         return sys.executable
     except ImportError:
-        return os.environ.get("RLLTE_PYTHON") or None
+        pass
+    local = ROOT / ".venv-rllte" / "bin" / "python"
+    return os.environ.get("RLLTE_PYTHON") or (str(local.relative_to(ROOT)) if local.exists() else None)
 
 
 # ---------------------------------------------------------------------------------- ours

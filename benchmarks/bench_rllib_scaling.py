@@ -43,7 +43,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-RESULTS = Path(__file__).resolve().parent / "results"
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 
 
 def _rate(rows: list[dict[str, float]]) -> float:

@@ -20,11 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 from gymnasium import spaces
 
 from semi_reward import SEMI
-
-RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def _batch(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:

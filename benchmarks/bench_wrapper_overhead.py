@@ -36,6 +36,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
@@ -44,8 +45,6 @@ import semi_reward
 from semi_reward.modalities import resolve_modalities
 from semi_reward.sb3.callbacks import PolicySyncCallback
 from semi_reward.sb3.extractor import multimodal_policy_kwargs
-
-RESULTS = Path(__file__).resolve().parent / "results"
 
 
 class _Timer:

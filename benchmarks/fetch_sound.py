@@ -28,8 +28,9 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 
-OUT = Path(__file__).resolve().parent / "results" / "fetch_sound"
+OUT = RESULTS / "fetch_sound"
 ENV = "SEMI/FetchPush-RGBDA-v0"
 BLOCK_ON_TABLE_Z = 0.425  # the block's centre resting on the table (m)
 
@@ -120,7 +121,7 @@ def record_push(out: Path) -> dict:
     fig.tight_layout()
     fig.savefig(out / "push.png", dpi=110)
     plt.close(fig)
-    return {"recording": {k: str(Path(v).relative_to(OUT.parent.parent.parent)) for k, v in written.items()},
+    return {"recording": {k: str(v) for k, v in written.items()},
             "touching_steps_of_the_push": touches}
 
 

@@ -25,8 +25,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 
-OUT = Path(__file__).resolve().parent / "results" / "policy_check"
+OUT = RESULTS / "policy_check"
 ENV = "SEMI/FetchPush-RGBD-v0"
 EPISODES = 16
 

@@ -30,10 +30,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 
 from semi_gym.probe import plot_probe
 
-OUT = Path(__file__).resolve().parent / "results" / "probe"
+OUT = RESULTS / "probe"
 GAMES = ("MazeChase", "FormationShooter", "WaveShooter", "Paddle", "LaneShooter", "Rooms")
 SEEDS = ("0", "1", "2")
 

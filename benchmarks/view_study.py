@@ -34,10 +34,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from _report import RESULTS  # benchmarks/_report.py: run as scripts
 
 from semi_envs.fetch.view import TABLE_CAMERAS
 
-OUT = Path(__file__).resolve().parent / "results" / "view_study"
+OUT = RESULTS / "view_study"
 ENV = "SEMI/FetchPush-RGBD-v0"
 REWARDS = "semi-p,semi-pa,icm,disagreement,rnd"
 SEEING = ("semi_table_camera", "semi_top_camera", "external_camera_0")

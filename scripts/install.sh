@@ -4,10 +4,25 @@
 # all extras.
 # SEMI_RLLIB=1 builds the Ray RLlib environment instead, in .venv-rllib (SEMI_RLLIB_VENV): ray's
 # rllib extra pins gymnasium 1.2.2, so it never goes into .venv (see docs/rllib.md).
+# SEMI_RLLTE=1 builds rllte-core 1.0.1 in .venv-rllte (SEMI_RLLTE_VENV), the peer that
+# benchmarks/bench_rewards.py measures against: its own pins (seaborn 0.12.2, an older gymnasium)
+# stay away from ours.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RLLIB="${SEMI_RLLIB:-0}"
+RLLTE="${SEMI_RLLTE:-0}"
 if [ "$RLLIB" = "1" ]; then VENV="${SEMI_RLLIB_VENV:-.venv-rllib}"; else VENV="${SEMI_VENV:-.venv}"; fi
+if [ "$RLLTE" = "1" ]; then
+  VENV="${SEMI_RLLTE_VENV:-.venv-rllte}"
+  [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+  "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null
+  "$VENV/bin/python" -m pip install -q torch==2.13.0
+  # --no-deps: rllte-core's own pins would downgrade gymnasium; these are what its rewards import
+  "$VENV/bin/python" -m pip install -q --no-deps rllte-core==1.0.1
+  "$VENV/bin/python" -m pip install -q termcolor pynvml==11.5.0 gymnasium==1.4.0 numpy
+  echo "[install] done: $("$VENV/bin/python" -c 'import rllte, torch; print("rllte-core", rllte.__version__ if hasattr(rllte, "__version__") else "1.0.1", "torch", torch.__version__)')"
+  exit 0
+fi
 
 need_apt=()
 for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg libopenal1; do
