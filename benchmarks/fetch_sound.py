@@ -11,7 +11,7 @@ one the reward probe's scripted reach into the block, the others uniform random 
 * what sounds otherwise: the share of sounded steps without a touch (the fingers on the table, the
   block sliding or falling).
 
-Then a scripted push from ``reset(seed=0)`` is recorded with its sound (``push.mp4``, ffmpeg; GIF +
+Then a scripted push from ``reset(seed=0)`` (14 steps of the reach, then the gripper lifts away) is recorded with its sound (``push.mp4``, ffmpeg; GIF +
 WAV without it) and drawn as a strip: frames, waveform and spectrogram with the touching steps
 marked (``push.png``). Writes ``benchmarks/results/fetch_sound/`` (``summary.json``, ``summary.md``).
 
@@ -33,6 +33,7 @@ from _report import RESULTS  # benchmarks/_report.py: run as scripts
 OUT = RESULTS / "fetch_sound"
 ENV = "SEMI/FetchPush-RGBDA-v0"
 BLOCK_ON_TABLE_Z = 0.425  # the block's centre resting on the table (m)
+PUSH_STEPS = 14  # the recorded push: scripted steps before the gripper lifts away
 
 
 def rates(episodes: int) -> dict:
@@ -87,19 +88,25 @@ def record_push(out: Path) -> dict:
     from semi_envs.recording import record_episode, rollout
     from semi_gym.probe import _fetch_scripted_action
 
-    def scripted_policy(env):
-        rng = np.random.default_rng(0)
-        phase = np.zeros(3)
-        return lambda _obs: _fetch_scripted_action(env, rng, phase)
+    def scripted_policy(env):  # the probe's reach into the block for 14 steps, then lift and hold
+        rng, phase, t = np.random.default_rng(0), np.zeros(3), [0]
 
-    env = gym.make(ENV, render_mode="rgb_array", render_size=320, render_camera="semi_table_camera")
+        def act(_obs):
+            t[0] += 1
+            if t[0] <= PUSH_STEPS:
+                return _fetch_scripted_action(env, rng, phase)
+            return np.array([0.0, 0.0, 1.0 if t[0] <= PUSH_STEPS + 3 else 0.0, 0.0], np.float32)
+
+        return act
+
+    env = gym.make(ENV, render_mode="rgb_array", render_size=320, render_camera="external_camera_0")
     written = record_episode(env, out / "push", scripted_policy(env), max_steps=50, seed=0)
     episode = rollout(env, scripted_policy(env), max_steps=50, seed=0)
     env.close()
     touches = [t + 1 for t, i in enumerate(episode.infos) if i["interaction"]]
     sr, window = episode.sample_rate, episode.window
     fig = plt.figure(figsize=(10, 5.2))
-    picks = [0, 10, 20, 30, 40, 50]
+    picks = [0, 4, 8, 12, 16, 30]
     for j, t in enumerate(picks):
         ax = fig.add_subplot(3, len(picks), j + 1)
         ax.imshow(episode.frames[t])
@@ -112,7 +119,8 @@ def record_push(out: Path) -> dict:
         wave.axvspan(t * window / sr, (t + 1) * window / sr, color="tab:red", alpha=0.15, lw=0)
     wave.set_ylabel("audio")
     wave.set_xlim(0, time[-1])
-    wave.set_title("scripted push, reset(seed=0): the touching steps shaded", fontsize=9)
+    wave.set_title(f"scripted push for {PUSH_STEPS} steps, then lift, reset(seed=0): the touching steps shaded",
+                   fontsize=9)
     spec = fig.add_subplot(3, 1, 3)
     with np.errstate(divide="ignore"):  # silent stretches have no power
         spec.specgram(episode.audio, NFFT=256, Fs=sr, noverlap=192, cmap="magma", vmin=-160)

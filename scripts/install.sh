@@ -20,7 +20,7 @@ if [ "$RLLTE" = "1" ]; then
   # --no-deps: rllte-core's own pins would downgrade gymnasium; these are what its rewards import
   "$VENV/bin/python" -m pip install -q --no-deps rllte-core==1.0.1
   "$VENV/bin/python" -m pip install -q termcolor pynvml==11.5.0 gymnasium==1.4.0 numpy
-  echo "[install] done: $("$VENV/bin/python" -c 'import rllte, torch; print("rllte-core", rllte.__version__ if hasattr(rllte, "__version__") else "1.0.1", "torch", torch.__version__)')"
+  echo "[install] done: $("$VENV/bin/python" -c 'import importlib.metadata as m, rllte.xplore.reward, torch; print("rllte-core", m.version("rllte-core"), "torch", torch.__version__)')"
   exit 0
 fi
 
