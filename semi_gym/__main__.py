@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from semi_gym.explore import main
+from semi_gym.commands import main
 
 if __name__ == "__main__":
     sys.exit(main())

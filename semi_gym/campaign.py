@@ -1,7 +1,7 @@
 """``semi-explore campaign FILE``: run a grid of ``semi-explore`` runs, resumably, and tabulate it.
 
 A campaign file (TOML) lists groups of runs, each a grid of env ids x rewards x seeds with the
-``semi-explore`` options (:class:`~semi_gym.explore.ExploreConfig` fields) they share::
+``semi-explore`` options (:class:`~semi_gym.run_config.ExploreConfig` fields) they share::
 
     name = "table1-fetchpush"
     seeds = [0, 1, 2]
@@ -67,8 +67,9 @@ from typing import Any
 
 import numpy as np
 
-from semi_gym.explore import ExploreConfig, Interrupted, run_explore
+from semi_gym.explore import run_explore
 from semi_gym.outputs import replaced, write_csv, write_text
+from semi_gym.run_config import ExploreConfig, Interrupted
 
 __all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "summarize_run"]
 

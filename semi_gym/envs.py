@@ -12,10 +12,10 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["check_env_id", "check_env_kwargs", "make_vec_env"]
+__all__ = ["check_env_id", "check_env_kwargs", "checked_make", "env_metadata", "make_vec_env", "register_ids"]
 
 
-def _register_ids(env_id: str) -> None:
+def register_ids(env_id: str) -> None:
     import semi_envs  # noqa: F401  (registers SEMI/ ids)
 
     if env_id.startswith("ALE/"):
@@ -32,7 +32,7 @@ def _make_env_fn(env_id: str, env_kwargs: Mapping[str, Any]) -> Any:
     def _init() -> Any:
         import gymnasium as gym
 
-        _register_ids(env_id)
+        register_ids(env_id)
         return gym.make(env_id, **dict(env_kwargs))
 
     return _init
@@ -52,10 +52,10 @@ def make_vec_env(env_id: str, n_envs: int, *, seed: int = 0, env_kwargs: Mapping
     check_env_kwargs(env_id, env_kwargs)
     fns = [_make_env_fn(env_id, env_kwargs) for _ in range(n_envs)]
     if vec == "subproc":  # an env that cannot be built fails here, with its message, not in a worker
-        _checked_make(env_id, env_kwargs, fns[0]).close()
+        checked_make(env_id, env_kwargs, fns[0]).close()
         venv = SubprocVecEnv(fns)
     else:
-        venv = _checked_make(env_id, env_kwargs, lambda: DummyVecEnv(fns))
+        venv = checked_make(env_id, env_kwargs, lambda: DummyVecEnv(fns))
     venv.seed(seed)
     return VecMonitor(venv)
 
@@ -64,7 +64,7 @@ def check_env_id(env_id: str, flag: str = "--env") -> None:
     """Register the ids, then raise ``ValueError`` naming close ids if ``env_id`` is not one of them."""
     import gymnasium as gym
 
-    _register_ids(env_id)
+    register_ids(env_id)
     if ":" not in env_id and env_id not in gym.registry:
         known = sorted(i for i in gym.registry if i.startswith("SEMI/"))
         close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.5)
@@ -119,7 +119,7 @@ def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
         )
 
 
-def _checked_make(env_id: str, env_kwargs: Mapping[str, Any], make: Any) -> Any:
+def checked_make(env_id: str, env_kwargs: Mapping[str, Any], make: Any) -> Any:
     """``make()``, with the env's ``TypeError`` for a bad option turned into a ``ValueError`` naming --env-kwargs."""
     try:
         return make()
@@ -130,6 +130,6 @@ def _checked_make(env_id: str, env_kwargs: Mapping[str, Any], make: Any) -> Any:
         ) from exc
 
 
-def _env_metadata(venv: Any) -> dict[str, Any]:
+def env_metadata(venv: Any) -> dict[str, Any]:
     meta = venv.get_attr("metadata", indices=[0])[0]
     return dict(meta or {})

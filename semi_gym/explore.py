@@ -45,436 +45,46 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import json
-import math
 import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from semi_gym.cli import json_object
-from semi_gym.envs import _env_metadata, make_vec_env
-from semi_gym.outputs import curve_figure, plot_curve, replaced, write_csv, write_text
+from semi_gym.envs import make_vec_env
+from semi_gym.outputs import plot_curve, write_csv, write_text
+from semi_gym.run_config import (
+    DEFAULT_ENV,
+    DEFAULT_REWARD,
+    ExploreConfig,
+    ExploreResult,
+    Interrupted,
+    check_out_dir,
+    make_echo,
+)
 
-__all__ = [
-    "DEFAULT_ENV",
-    "DEFAULT_REWARD",
-    "ExploreConfig",
-    "ExploreResult",
-    "Interrupted",
-    "build_reward",
-    "check_out_dir",
-    "curve_figure",
-    "make_vec_env",
-    "main",
-    "parse_args",
-    "plot_curve",
-    "run_explore",
-]
+__all__ = ["BACKENDS", "DEFAULT_ENV", "DEFAULT_REWARD", "ExploreConfig", "build_parser", "main", "parse_args",
+           "run_explore", "run_random_policy"]
 
-#: Small default env: the paper's Fetch setting (64x64 RGB + depth), a few minutes on 2 cores.
-#: (Not an arcade game: in Paddle nearly every step is silent, so the alignment of image and sound
-#: has almost nothing to learn from in a few thousand steps.)
-DEFAULT_ENV = "SEMI/FetchPush-RGBD-v0"
-DEFAULT_REWARD = "semi-pa"
-#: ``--reward`` values without a reward model: ``random`` (a uniform random policy, no training)
-#: and ``none`` (PPO on ``extrinsic_coef`` x the env's reward only; with 0, PPO on no reward at all).
-NO_LEARNED_REWARD = ("random", "none")
-
-
-@dataclasses.dataclass
-class ExploreConfig:
-    """Everything one ``semi-explore`` run needs (the CLI flags, one to one)."""
-
-    env: str = DEFAULT_ENV
-    reward: str = DEFAULT_REWARD
-    steps: int = 4096
-    n_envs: int = 4
-    n_steps: int = 128
-    batch_size: int = 256
-    n_epochs: int = 4
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    # PPO on no reward is the control of every exploration experiment, so it must stay the random
-    # policy it starts as: the critic starts at exactly 0 (zero_value_head), advantages are not
-    # normalized per minibatch (that would blow any residual value noise up to full-size policy
-    # steps), no entropy bonus (it would widen the policy with nothing to learn), and the Gaussian
-    # starts with the uniform random policy's std, 1/sqrt(3). Its mean stays inside the bounds
-    # (semi_gym.policies): past a bound every sample clips alike and the axis is stuck at the wall.
-    ent_coef: float = 0.0
-    normalize_advantage: bool = False
-    policy_std: float = 1.0 / math.sqrt(3.0)
-    bounded_mean: bool = True
-    # generalized state-dependent exploration (SB3's gSDE): the noise a function of the state,
-    # redrawn every sde_sample_freq steps (0: off)
-    sde_sample_freq: int = 0
-    # the reward scores a whole rollout at its end (semi_reward.sb3.RolloutIntrinsicReward): the
-    # same rewards as step by step, in batches of hundreds instead of n_envs
-    score_per: str = "rollout"
-    # bfloat16 encoders (reward and policy): "auto" = where the device computes bf16 natively
-    autocast: str = "auto"
-    intrinsic_coef: float = 1.0
-    extrinsic_coef: float = 0.0
-    feature_dim: int = 128
-    modality_dropout: float = 0.25
-    sync_every: int | None = None
-    policy_sync: bool = True
-    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
-    reward_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
-    modalities: dict[str, str] | None = None
-    vec: str = "dummy"
-    backend: str = "sb3"
-    ray_address: str | None = None
-    num_env_runners: int = 1
-    num_envs_per_runner: int | None = None
-    seed: int = 0
-    device: str = "cpu"
-    out: str | None = None
-    progress: bool = True
-    tensorboard: bool = False
-    verbose: int = 1
-    threads: int = 1
-    checkpoint_every: int = 0
-    resume: bool = False
-    overwrite: bool = False
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` naming the bad option and the fix."""
-        positive = ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "feature_dim", "threads")
-        for name in positive:
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(self, name)}.")
-        if self.backend not in ("sb3", "rllib"):
-            raise ValueError(f"--backend must be 'sb3' or 'rllib', got {self.backend!r}.")
-        if self.ray_address is not None and self.backend != "rllib":
-            raise ValueError("--ray-address joins a Ray cluster for --backend rllib; add --backend rllib, "
-                             "or drop --ray-address to train with SB3 in this process.")
-        if self.num_env_runners < 0 or (self.num_envs_per_runner is not None and self.num_envs_per_runner < 1):
-            raise ValueError("--num-env-runners must be >= 0 and --num-envs-per-runner >= 1.")
-        if self.vec not in ("dummy", "subproc"):
-            raise ValueError(f"--vec must be 'dummy' or 'subproc', got {self.vec!r}.")
-        if self.sde_sample_freq < 0:
-            raise ValueError(f"--sde-sample-freq must be >= 0 (0: off), got {self.sde_sample_freq}.")
-        if self.sde_sample_freq and self.backend != "sb3":
-            raise ValueError("--sde-sample-freq is SB3's gSDE; drop it with --backend rllib.")
-        if self.autocast not in ("auto", "on", "off"):
-            raise ValueError(f"--autocast must be 'auto', 'on' or 'off', got {self.autocast!r}.")
-        if self.score_per not in ("rollout", "step"):
-            raise ValueError(f"--score-per must be 'rollout' or 'step', got {self.score_per!r}.")
-        if not (math.isfinite(self.policy_std) and self.policy_std > 0):
-            raise ValueError(f"--policy-std must be a positive number, got {self.policy_std}.")
-        for name in ("intrinsic_coef", "extrinsic_coef", "learning_rate", "gamma", "ent_coef"):
-            if not math.isfinite(float(getattr(self, name))):
-                raise ValueError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(self, name)}.")
-        if self.intrinsic_coef < 0 or self.extrinsic_coef < 0:
-            raise ValueError("--intrinsic-coef and --extrinsic-coef must be >= 0 (0 switches a term off).")
-        if self.checkpoint_every < 0:
-            raise ValueError(f"--checkpoint-every must be >= 0 iterations (0: none), got {self.checkpoint_every}.")
-        if self.intrinsic_coef == 0 and self.extrinsic_coef == 0 and self.reward not in NO_LEARNED_REWARD:
-            raise ValueError(
-                "--intrinsic-coef 0 and --extrinsic-coef 0: the agent would train on a reward of 0 at every step. "
-                "Fix: set --intrinsic-coef > 0 (exploration) or --extrinsic-coef > 0 (the env's reward)."
-            )
-        if self.sync_every is not None and self.sync_every < 1:
-            raise ValueError(f"--sync-every must be a positive number of steps, got {self.sync_every}.")
-        if self.steps < self.n_envs * self.n_steps:
-            raise ValueError(
-                f"--steps {self.steps} is less than one PPO iteration ({self.n_envs} envs x {self.n_steps} steps); "
-                "raise --steps or lower --n-envs/--n-steps."
-            )
-        if not 0.0 <= self.modality_dropout <= 1.0:
-            raise ValueError(f"--modality-dropout must be in [0, 1], got {self.modality_dropout}.")
-        if self.tensorboard:
-            import importlib.util
-
-            if importlib.util.find_spec("tensorboard") is None:
-                raise ValueError("--tensorboard needs the tensorboard package: pip install tensorboard.")
-
-    def out_dir(self) -> Path:
-        """The output folder: ``--out`` or ``runs/<env>_<reward>_s<seed>``."""
-        if self.out:
-            return Path(self.out)
-        env = self.env.split(":")[-1].replace("/", "-")
-        reward = "".join(c if c.isalnum() or c in "-_." else "_" for c in self.reward)
-        return Path("runs") / f"{env}_{reward}_s{self.seed}"
-
-
-@dataclasses.dataclass
-class ExploreResult:
-    """What :func:`run_explore` returns: per-iteration rows, files written, the agent and the reward."""
-
-    rows: list[dict[str, float]]
-    metric: str
-    out_dir: Path
-    files: dict[str, Path]
-    model: Any = None
-    reward: Any = None
-
-
-# -- the two switch points: reward construction and the SB3 wrapper --------------------------
-
-
-def build_reward(spec: str, observation_space: Any, action_space: Any, **kwargs: Any) -> Any:
-    """Build an ``IntrinsicReward`` from a string spec (``semi_reward.make_reward``).
-
-    Args:
-        spec: e.g. ``"semi-pa"``, ``"semi-p"``, ``"icm"``, ``"rnd"``, ``"semi-pa+disagreement"``.
-        observation_space: the env's ``Dict`` observation space.
-        action_space: the env's action space.
-        **kwargs: forwarded (``modalities``, ``metadata``, ``feature_dim``, ``seed``, ``device``...).
-    """
-    from semi_reward import make_reward
-
-    return make_reward(spec, observation_space, action_space, **kwargs)
-
-
-def wrap_reward(venv: Any, reward: Any, *, intrinsic_coef: float, extrinsic_coef: float, gamma: float,
-                score_per: str = "rollout") -> Any:
-    """Wrap an SB3 VecEnv so that it returns the (mixed) intrinsic reward and trains it online:
-    scored at the end of each rollout (``score_per="rollout"``, with ``ScoreRolloutCallback``) or
-    at every step."""
-    from semi_reward.sb3 import RolloutIntrinsicReward, VecIntrinsicReward
-
-    cls = RolloutIntrinsicReward if score_per == "rollout" else VecIntrinsicReward
-    return cls(venv, reward, intrinsic_coef=intrinsic_coef, extrinsic_coef=extrinsic_coef, gamma=gamma)
-
-
-# -- the output folder and interruptions ---------------------------------------------------
-
-#: The files a run writes into its folder (``--overwrite`` removes these, and nothing else).
-RUN_FILES = ("progress.csv", "curve.png", "agent.zip", "reward.pt", "config.json")
-RUN_FOLDERS = ("sb3", "checkpoint", "checkpoint.tmp", "checkpoint.old")
-
-
-def check_out_dir(config: ExploreConfig) -> bool:
-    """Check that ``config`` may write into its folder; ``True`` if ``--resume`` finds a finished run there.
-
-    Raises:
-        ValueError: ``--resume`` without a checkpoint, or a new run into a folder that holds one
-            (without ``--overwrite``); the message names the options that differ and the fix.
-    """
-    from semi_gym.checkpoint import checkpoint_dir, checkpoint_folder, differing_options
-
-    out = config.out_dir()
-    saved_path = out / "config.json"
-    if config.resume:
-        if (out / "agent.zip").exists() and saved_path.exists():
-            return True
-        if checkpoint_folder(out) is None:  # its options are checked when the run loads it
-            raise ValueError(f"--resume: {checkpoint_dir(out)} holds no checkpoint, so there is nothing to resume. "
-                             "Fix: drop --resume to start the run (with --overwrite if the folder holds one), "
-                             "or pass the --out of the run to resume.")
-        return False
-    if not saved_path.exists():
-        return False
-    if not config.overwrite:
-        saved = json.loads(saved_path.read_text())
-        diff = differing_options(saved, dataclasses.asdict(config))
-        differs = (f"; its options differ from these in {', '.join(f'{k} ({saved.get(k)!r} there)' for k in diff[:5])}"
-                   if diff else "")
-        raise ValueError(f"{out}/ holds a run already{differs}. Fix: --resume to continue it, --overwrite to replace "
-                         "it, or another --out.")
-    import shutil
-
-    for name in RUN_FILES:
-        (out / name).unlink(missing_ok=True)
-    for name in RUN_FOLDERS:
-        shutil.rmtree(out / name, ignore_errors=True)
-    return False
-
-
-class Interrupted(Exception):
-    """A run stopped by SIGINT or SIGTERM after writing its checkpoint."""
-
-    def __init__(self, signum: int, message: str) -> None:
-        super().__init__(message)
-        self.signum = signum
-
-
-class _StopOnSignal:
-    """While active, SIGINT/SIGTERM ask the run to checkpoint and stop at the next iteration boundary.
-
-    A second signal restores the default handlers and stops the run at once (``KeyboardInterrupt``).
-    """
-
-    def __init__(self, echo: Any) -> None:
-        self.echo = echo
-        self.signum: int | None = None
-        self._previous: dict[int, Any] = {}
-
-    def __enter__(self) -> _StopOnSignal:
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self.signum is not None:
-            self.__exit__()
-            raise KeyboardInterrupt
-        self.signum = signum
-        self.echo("semi-explore: stopping: a checkpoint at the end of this iteration (signal again to stop at once)")
-
-    def __exit__(self, *exc: object) -> None:
-        import signal
-
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        self._previous = {}
-
-
-# -- the run ---------------------------------------------------------------------------------
+#: ``--backend`` -> the module that runs it (its ``run(config) -> ExploreResult``)
+BACKENDS = {"sb3": "semi_gym.sb3_backend", "rllib": "semi_gym.rllib_backend"}
 
 
 def run_explore(config: ExploreConfig) -> ExploreResult:
-    """Train PPO with ``config.reward`` on ``config.env`` and write the outputs (see module doc).
+    """Run ``config`` on its backend (``config.backend``: SB3's PPO, or RLlib's) and write the outputs.
 
-    With ``config.checkpoint_every = k`` a checkpoint is written every ``k`` iterations
-    (:mod:`semi_gym.checkpoint`); with ``config.resume`` a run whose folder holds one continues
-    from it and finishes exactly as the uninterrupted run would have.
+    The backends are peers with one interface, ``run(config) -> ExploreResult``
+    (:func:`semi_gym.sb3_backend.run`, :func:`semi_gym.rllib_backend.run`); ``reward="random"`` is
+    the uniform random policy (:func:`run_random_policy`) on either.
     """
     config.validate()
-    if config.backend == "rllib":
-        from semi_gym.rllib_backend import run_rllib
-
-        return run_rllib(config)
-    if config.reward == "random":
+    if config.backend != "rllib" and config.reward == "random":
         return run_random_policy(config)
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.logger import configure
-
-    from semi_gym.callbacks import ExplorationCallback, ProgressBarCallback
-    from semi_gym.checkpoint import (
-        CheckpointCallback,
-        load_checkpoint,
-        replay,
-        restore_agent,
-        save_checkpoint,
-    )
-    from semi_gym.policies import BoundedMeanPolicy
-    from semi_gym.vec_wrappers import ActionRecorder
-    from semi_reward.sb3.callbacks import PolicySyncCallback, RewardLoggerCallback
-    from semi_reward.sb3.extractor import multimodal_policy_kwargs
-    from semi_reward.sb3.rollout import ScoreRolloutCallback
-
-    torch.set_num_threads(config.threads)
-    echo = _echo(config)
-    out = config.out_dir()
-    settings = dataclasses.asdict(config)
-    resumed = load_checkpoint(out, settings) if config.resume else None
-
-    venv = make_vec_env(config.env, config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs, vec=config.vec)
-    recorder = ActionRecorder(venv)
-    try:
-        wrapped, reward, modalities = _build_reward_env(config, recorder)
-        if resumed is not None:
-            echo(f"semi-explore: resuming {out}/ at {resumed['num_timesteps']} steps (replaying "
-                 f"{len(resumed['actions'])} recorded env steps)")
-            replay(wrapped, recorder, resumed)
-    except BaseException:
-        venv.close()
-        raise
-    # only now, with env and reward built, is anything written
-    out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "config.json", json.dumps(settings, indent=2) + "\n")
-
-    rollout = config.n_envs * config.n_steps
-    model = PPO(
-        BoundedMeanPolicy if config.bounded_mean else "MultiInputPolicy",
-        wrapped,
-        n_steps=config.n_steps,
-        batch_size=min(config.batch_size, rollout),
-        n_epochs=config.n_epochs,
-        learning_rate=config.learning_rate,
-        gamma=config.gamma,
-        ent_coef=config.ent_coef,
-        normalize_advantage=config.normalize_advantage,
-        use_sde=config.sde_sample_freq > 0,
-        sde_sample_freq=config.sde_sample_freq if config.sde_sample_freq > 0 else -1,
-        policy_kwargs={**multimodal_policy_kwargs(modalities, feature_dim=config.feature_dim,
-                                                  modality_dropout=config.modality_dropout, autocast=_autocast(config)),
-                       "log_std_init": math.log(config.policy_std)},
-        seed=config.seed,
-        device=config.device,
-        verbose=0,
-    )
-    zero_value_head(model)
-    if resumed is not None:
-        restore_agent(model, resumed)
-    formats = ["csv"] + (["tensorboard"] if config.tensorboard else [])
-    model.set_logger(configure(str(out / "sb3"), formats))
-
-    reward_logger = RewardLoggerCallback() if reward is not None else None
-    exploration = ExplorationCallback(reward_logger, lambda rows: write_csv(out / "progress.csv", rows), echo)
-    if resumed is not None:
-        exploration.restore(resumed["exploration"])
-    scorer = ScoreRolloutCallback(wrapped) if getattr(wrapped, "deferred", False) else None
-    callbacks: list[Any] = [c for c in (scorer, reward_logger, exploration) if c is not None]
-    sync = None
-    if config.policy_sync and reward is not None and any(
-            callable(getattr(t, "set_policy", None)) for _, _, t in reward.terms()):
-        sync = PolicySyncCallback(sync_every=config.sync_every, reward=reward)
-        callbacks.append(sync)
-    stop = _StopOnSignal(echo)
-    checkpoints = CheckpointCallback(
-        config.checkpoint_every, exploration=exploration, resumed=resumed, sync=sync,
-        stop_requested=lambda: stop.signum is not None,
-        save=lambda: save_checkpoint(out, model=model, env=wrapped if reward is not None else None,
-                                     recorder=recorder, exploration=exploration, sync=sync, config=settings))
-    callbacks.append(checkpoints)
-    if config.progress:
-        callbacks.append(ProgressBarCallback(config.steps, initial=model.num_timesteps))
-
-    echo(f"semi-explore: PPO on {config.env} with reward {config.reward!r} for {config.steps} steps "
-         f"({config.n_envs} envs x {config.n_steps} steps per iteration); modalities {modalities}; output {out}/")
-    with stop:
-        model.learn(total_timesteps=config.steps - model.num_timesteps, callback=CallbackList(callbacks),
-                    reset_num_timesteps=resumed is None)
-    if checkpoints.stopped:
-        wrapped.close()
-        import signal
-
-        name = signal.Signals(stop.signum).name
-        raise Interrupted(int(stop.signum), f"{name} at {model.num_timesteps} steps: checkpoint written to "
-                          f"{out}/checkpoint. Resume: the same command with --resume.")
-
-    files = {"csv": out / "progress.csv", "png": out / "curve.png", "agent": out / "agent.zip",
-             "config": out / "config.json"}
-    rows = exploration.rows
-    plot_curve(rows, exploration.metric, files["png"], title=f"{config.env} - {config.reward}")
-    with replaced(files["agent"]) as tmp:
-        model.save(tmp)
-    if reward is not None:
-        files["reward"] = out / "reward.pt"
-        wrapped.save(files["reward"])
-    wrapped.close()
-    echo(f"wrote {', '.join(str(p) for p in files.values())}")
-    return ExploreResult(rows=rows, metric=exploration.metric, out_dir=out, files=files, model=model, reward=reward)
-
-
-def zero_value_head(model: Any) -> None:
-    """Start the value estimate at exactly 0 (the last layer of the critic zeroed).
-
-    On a reward of 0 (PPO on no reward, the control of every exploration experiment) the value
-    targets are then 0, so every advantage is exactly 0 and the policy never moves: it stays the
-    random policy it starts as. With SB3's default initialisation the critic's first, random
-    estimates made advantages that correlate with where the actions lead, and PPO (with Adam's
-    scale-free steps) climbed that noise to a wall of the workspace, whether or not advantages
-    were normalized and features shared. On a real reward the zeroed layer learns as any other.
-    """
-    import torch
-
-    with torch.no_grad():
-        model.policy.value_net.weight.zero_()
-        model.policy.value_net.bias.zero_()
+    module = importlib.import_module(BACKENDS[config.backend])
+    return module.run(config)
 
 
 def run_random_policy(config: ExploreConfig) -> ExploreResult:
@@ -486,7 +96,7 @@ def run_random_policy(config: ExploreConfig) -> ExploreResult:
     """
     from semi_gym.callbacks import EpisodeTally, exploration_line
 
-    echo = _echo(config)
+    echo = make_echo(config)
     venv = make_vec_env(config.env, config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs, vec=config.vec)
     out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)
@@ -512,56 +122,6 @@ def run_random_policy(config: ExploreConfig) -> ExploreResult:
     plot_curve(rows, tally.metric, files["png"], title=f"{config.env} - random policy")
     return ExploreResult(rows=rows, metric=tally.metric, out_dir=out, files=files)
 
-
-def _build_reward_env(config: ExploreConfig, venv: Any) -> tuple[Any, Any, dict[str, str]]:
-    """The reward and the wrapped venv; a bad env or ``--reward-kwargs`` is a ``ValueError`` naming the fix."""
-    from gymnasium import spaces
-
-    from semi_reward.modalities import resolve_modalities
-
-    if not isinstance(venv.observation_space, spaces.Dict):
-        raise ValueError(
-            f"{config.env} has a {type(venv.observation_space).__name__} observation space; semi-explore needs "
-            "a Dict of modalities (e.g. image and audio). Fix: pass --env with a SEMI/ id (e.g. "
-            "SEMI/Paddle-AV-v0 or SEMI/FetchPush-RGBD-v0), or wrap a pixel env into a Dict env of your own."
-        )
-    metadata = _env_metadata(venv)
-    modalities = resolve_modalities(venv.observation_space, modalities=config.modalities, metadata=metadata)
-    if config.reward == "none":
-        from semi_gym.vec_wrappers import ScaledReward
-
-        return ScaledReward(venv, config.extrinsic_coef), None, modalities
-    reward_kwargs = {"modalities": modalities, "feature_dim": config.feature_dim, "seed": config.seed,
-                     "device": config.device, "autocast": _autocast(config), **config.reward_kwargs}
-    try:
-        reward = build_reward(config.reward, venv.observation_space, venv.action_space, **reward_kwargs)
-    except TypeError as exc:
-        raise ValueError(f"--reward-kwargs {json.dumps(config.reward_kwargs)}: {exc}") from exc
-    wrapped = wrap_reward(venv, reward, intrinsic_coef=config.intrinsic_coef,
-                          extrinsic_coef=config.extrinsic_coef, gamma=config.gamma, score_per=config.score_per)
-    return wrapped, reward, modalities
-
-
-def _autocast(config: ExploreConfig) -> bool:
-    """``--autocast`` as a bool: ``auto`` is on where the device computes bf16 natively."""
-    if config.autocast != "auto":
-        return config.autocast == "on"
-    from semi_reward.base import bf16_native, resolve_device
-
-    return bf16_native(resolve_device(config.device))
-
-
-def _echo(config: ExploreConfig) -> Any:
-    def echo(message: str) -> None:
-        if config.verbose:
-            if config.progress:
-                from tqdm.auto import tqdm
-
-                tqdm.write(message)
-            else:
-                print(message, flush=True)
-
-    return echo
 
 
 # -- CLI -------------------------------------------------------------------------------------
@@ -676,13 +236,8 @@ def parse_args(argv: Sequence[str] | None = None) -> ExploreConfig:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``semi-explore`` and ``python -m semi_gym`` (``semi-explore campaign FILE``: a campaign)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["campaign"]:
-        from semi_gym.campaign import main as campaign_main
-
-        return campaign_main(argv[1:])
-    config = parse_args(argv)
+    """One run of ``semi-explore`` (:mod:`semi_gym.commands` dispatches ``semi-explore campaign`` elsewhere)."""
+    config = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         finished = check_out_dir(config)
         if finished:

@@ -39,12 +39,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from semi_gym.envs import _checked_make, _register_ids, check_env_kwargs
-from semi_gym.explore import ExploreConfig, ExploreResult, _echo
+from semi_gym.envs import check_env_kwargs, checked_make, register_ids
 from semi_gym.outputs import plot_curve, write_csv, write_text
+from semi_gym.run_config import ExploreConfig, ExploreResult, make_echo
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
-           "LOOPBACK_ADDRESS", "init_local_ray", "join_ray", "cluster_resources", "local_reward_module", "probe_env", "runner_layout", "run_rllib"]
+           "LOOPBACK_ADDRESS", "init_local_ray", "join_ray", "cluster_resources", "local_reward_module", "probe_env", "run", "runner_layout"]
 
 #: the name under which :func:`make_env` is registered with ``ray.tune.registry.register_env``
 ENV_NAME = "semi_gym_env"
@@ -81,7 +81,7 @@ def make_env(env_config: Mapping[str, Any]) -> gym.Env:
 
     torch.set_num_threads(int(env_config.get("threads", 1)))  # env runners share the machine's cores
     env_id = str(env_config["env_id"])
-    _register_ids(env_id)
+    register_ids(env_id)
     env = gym.make(env_id, **dict(env_config.get("env_kwargs") or {}))
     return PerEnvSeed(env, int(env_config.get("seed", 0)), int(getattr(env_config, "worker_index", 0)))
 
@@ -127,7 +127,7 @@ def _pop_stats(env_runner: Any) -> list[dict[str, Any]]:
 
 def probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space, dict[str, Any]]:
     """Build one env in the driver: a bad id or option fails here with the SB3 backend's message."""
-    _register_ids(config.env)
+    register_ids(config.env)
     if ":" not in config.env and config.env not in gym.registry:
         import difflib
 
@@ -136,7 +136,7 @@ def probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space,
         hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
         raise ValueError(f"Unknown env id {config.env!r}.{hint} Registered SEMI ids: {known}. Fix: pass --env with one of them.")
     check_env_kwargs(config.env, config.env_kwargs)
-    env = _checked_make(config.env, config.env_kwargs, lambda: gym.make(config.env, **dict(config.env_kwargs)))
+    env = checked_make(config.env, config.env_kwargs, lambda: gym.make(config.env, **dict(config.env_kwargs)))
     try:
         obs_space, act_space, meta = env.observation_space, env.action_space, dict(env.metadata or {})
     finally:
@@ -305,7 +305,7 @@ def _row(iteration: int, timesteps: int, t0: float, episodes: list[dict[str, Any
     return row
 
 
-def run_rllib(config: ExploreConfig) -> ExploreResult:
+def run(config: ExploreConfig) -> ExploreResult:
     """Train RLlib PPO with ``config.reward`` on ``config.env``; write the SB3 backend's files."""
     try:
         import ray
@@ -324,7 +324,7 @@ def run_rllib(config: ExploreConfig) -> ExploreResult:
         raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes. "
                          "Fix: drop --vec and set --num-env-runners N.")
     torch.set_num_threads(config.threads)
-    echo = _echo(config)
+    echo = make_echo(config)
     obs_space, act_space, meta = probe_env(config)
     runners, per_runner, rollout = runner_layout(config)
     algo_config = build_algorithm_config(config, obs_space, act_space, meta)

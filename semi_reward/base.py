@@ -103,10 +103,13 @@ from semi_reward.buffer import ReplayBuffer
 from semi_reward.feature_cache import FeatureCache
 from semi_reward.modalities import resolve_modalities
 from semi_reward.persistence import (
+    RUNTIME_OPTIONS,
     check_reward_state,
     check_saved_spaces,
+    plain_value,
     read_file,
     rebuild_reward,
+    saved_hyperparameters,
     write_file,
 )
 from semi_reward.utils import (
@@ -137,27 +140,6 @@ def resolve_device(device: str | torch.device) -> torch.device:
     return dev
 
 
-#: Constructor options that change where or how fast a reward runs, not its numbers: a state may
-#: be loaded into a reward built with other values of these.
-RUNTIME_OPTIONS = frozenset({"device", "num_threads", "autocast", "seed", "metadata"})
-#: Defaults that changed since states were first saved without their ``hyperparameters``: such a
-#: state was trained with these unless its ``init_kwargs`` passed the option.
-LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {"semi_reward.semi:SEMI": {"temperature": 0.1}}
-
-
-def _plain(value: Any) -> bool:
-    if value is None or isinstance(value, bool | int | float | str):
-        return True
-    return isinstance(value, tuple | list) and all(_plain(v) for v in value)
-
-
-def saved_hyperparameters(state: Mapping[str, Any]) -> dict[str, Any]:
-    """The options a saved reward state was trained with: its ``hyperparameters``, or for a state
-    saved before they were, its passed ``init_kwargs`` over :data:`LEGACY_DEFAULTS`."""
-    if isinstance(state.get("hyperparameters"), Mapping):
-        return dict(state["hyperparameters"])
-    passed = {k: v for k, v in dict(state.get("init_kwargs") or {}).items() if _plain(v)}
-    return {**LEGACY_DEFAULTS.get(str(state.get("class")), {}), **passed}
 
 
 def bf16_native(device: torch.device) -> bool:
@@ -669,9 +651,9 @@ class IntrinsicReward(abc.ABC):
                     continue
                 # the value in use (a subclass may set a base option's default itself), else as given
                 value = getattr(self, name, passed.get(name, p.default))
-                if not _plain(value):
+                if not plain_value(value):
                     value = passed.get(name, p.default)
-                if value is not inspect.Parameter.empty and _plain(value):
+                if value is not inspect.Parameter.empty and plain_value(value):
                     out[name] = value
         return out
 

@@ -40,16 +40,16 @@ import tempfile
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
 
-if TYPE_CHECKING:  # the reward class imports this module
-    from semi_reward.base import IntrinsicReward
+__all__ = ["FILE_FORMAT", "KINDS", "LEGACY_DEFAULTS", "RUNTIME_OPTIONS", "DamagedFileError", "check_reward_state",
+           "check_saved_spaces", "file_kind_of", "plain_value", "read_file", "rebuild_reward", "saved_hyperparameters",
+           "state_digest", "write_file"]
 
-__all__ = ["FILE_FORMAT", "KINDS", "state_digest", "write_file", "read_file", "file_kind_of", "DamagedFileError",
-           "rebuild_reward", "check_reward_state", "check_saved_spaces"]
+R = TypeVar("R")
 
 FILE_FORMAT = 2
 #: what each file kind holds and how to read it back.
@@ -214,8 +214,34 @@ def read_file(path: str | os.PathLike, kind: str, caller: str) -> dict:
     return dict(state)
 
 
-def rebuild_reward(spec: Mapping[str, Any], base: type, device: str | torch.device | None = None, *,
-                   what: str = "the saved state") -> IntrinsicReward:
+#: Constructor options that change where or how fast a reward runs, not its numbers: a state may
+#: be loaded into a reward built with other values of these.
+RUNTIME_OPTIONS = frozenset({"device", "num_threads", "autocast", "seed", "metadata"})
+#: Defaults that changed since states were first saved without their ``hyperparameters``: such a
+#: state was trained with these unless its ``init_kwargs`` passed the option. (The committed
+#: results hold such states: benchmarks/flee_study.py loads them.)
+LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {"semi_reward.semi:SEMI": {"temperature": 0.1}}
+
+
+def plain_value(value: Any) -> bool:
+    """Whether ``value`` is kept among a state's hyperparameters: None, a number, a string, or a
+    tuple or list of those."""
+    if value is None or isinstance(value, bool | int | float | str):
+        return True
+    return isinstance(value, tuple | list) and all(plain_value(v) for v in value)
+
+
+def saved_hyperparameters(state: Mapping[str, Any]) -> dict[str, Any]:
+    """The options a saved reward state was trained with: its ``hyperparameters``, or for a state
+    saved before they were, its passed ``init_kwargs`` over :data:`LEGACY_DEFAULTS`."""
+    if isinstance(state.get("hyperparameters"), Mapping):
+        return dict(state["hyperparameters"])
+    passed = {k: v for k, v in dict(state.get("init_kwargs") or {}).items() if plain_value(v)}
+    return {**LEGACY_DEFAULTS.get(str(state.get("class")), {}), **passed}
+
+
+def rebuild_reward(spec: Mapping[str, Any], base: type[R], device: str | torch.device | None = None, *,
+                   what: str = "the saved state") -> R:
     """Construct (untrained) the reward a :meth:`IntrinsicReward.state_dict` describes.
 
     ``spec`` needs ``"class"`` (``"module:QualName"``), ``"init_args"`` and ``"init_kwargs"``;
@@ -228,8 +254,6 @@ def rebuild_reward(spec: Mapping[str, Any], base: type, device: str | torch.devi
         klass = getattr(klass, part)
     if not (isinstance(klass, type) and issubclass(klass, base)):
         raise TypeError(f"{what} holds a {spec['class']}, not a {base.__name__}")
-    from semi_reward.base import RUNTIME_OPTIONS, saved_hyperparameters
-
     accepted = {name for k in klass.__mro__ if "__init__" in k.__dict__ and k is not object
                 for name in inspect.signature(k.__dict__["__init__"]).parameters}
     # the options it was trained with, also those that were defaults then (a default may have changed)

@@ -6,7 +6,9 @@
 * the arcade games (``semi_envs/arcade``) never import Fetch, ALE, ViZDoom, ``mujoco`` or ``ale_py``;
 * the libraries (``semi_envs``, ``semi_reward``) never import ``semi_gym`` or ``benchmarks``;
 * no module imports its own top-level package (``from semi_reward import X`` inside ``semi_reward``:
-  import ``X`` from the module that defines it); a package's ``__init__`` may import its subpackages.
+  import ``X`` from the module that defines it); a package's ``__init__`` may import its subpackages;
+* no import circles between the modules of ``semi_envs``, ``semi_reward``, ``semi_gym`` and
+  ``benchmarks`` (``from a import b`` counts as an import of ``a``, and of ``a.b`` where that is a module).
 
 Every import counts: at module level, inside functions, under ``TYPE_CHECKING``, and relative ones.
 """
@@ -75,6 +77,90 @@ def all_imports(root: Path = ROOT) -> Iterator[Import]:
             module = ".".join(parts[:-1] if is_package else parts)
             for line, name in imports_in(path.read_text(), module, is_package):
                 yield Import(module, rel.as_posix(), line, name)
+
+
+def import_graph(root: Path = ROOT, packages: tuple[str, ...] = (*PACKAGES, "benchmarks")) -> dict[str, set[str]]:
+    """Module -> the modules of the same tree it imports (benchmarks' ``_report`` is ``benchmarks._report``)."""
+    files = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            parts = list(path.relative_to(root).with_suffix("").parts)
+            is_package = parts[-1] == "__init__"
+            files[".".join(parts[:-1] if is_package else parts)] = (path, is_package)
+    graph: dict[str, set[str]] = {m: set() for m in files}
+    for module, (path, is_package) in files.items():
+        source = path.read_text()
+        for _, name in imports_in(source, module, is_package):
+            graph[module] |= {n for n in (name, f"benchmarks.{name}") if n in files and n != module}
+        for node in ast.walk(ast.parse(source)):  # `from a import b` where a.b is a module
+            if isinstance(node, ast.ImportFrom):
+                (_, base), = imports_in(ast.unparse(node), module, is_package)  # relative -> absolute
+                graph[module] |= {f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in files} - {module}
+    return graph
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(circles)
+
+
+def test_no_import_circles():
+    graph = import_graph()
+    assert {"semi_gym.explore", "semi_reward.base", "benchmarks.bench_training"} <= set(graph)
+    assert "semi_gym.run_config" in graph["semi_gym.explore"]
+    circles = import_circles(graph)
+    assert not circles, "import circles (move what both sides need into a module of its own):\n  " + "\n  ".join(
+        " <-> ".join(c) for c in circles)
+
+
+def test_circles_are_found_however_they_import(tmp_path):
+    sources = {
+        "semi_gym/__init__.py": "",
+        "semi_gym/a.py": "def f():\n    from semi_gym import b\n",  # inside a function, as a module
+        "semi_gym/b.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from semi_gym.a import f\n",
+        "semi_gym/c.py": "import semi_gym.a\n",  # into the circle, not part of it
+        "semi_reward/__init__.py": "",
+        "semi_reward/x.py": "from .y import g\n",
+        "semi_reward/y.py": "from . import x\n",
+        "semi_envs/__init__.py": "",
+        "benchmarks/_report.py": "import bench\n",
+        "benchmarks/bench.py": "from _report import RESULTS\n",
+    }
+    for rel, text in sources.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert import_circles(import_graph(tmp_path)) == [
+        ["benchmarks._report", "benchmarks.bench"], ["semi_gym.a", "semi_gym.b"], ["semi_reward.x", "semi_reward.y"]]
 
 
 def _reward_core(module: str) -> bool:

@@ -76,13 +76,19 @@ def test_module_form_prints_help():
     assert "--reward" in out.stdout and "semi-explore" in out.stdout
 
 
-def test_console_script_points_at_main():
+def test_console_script_dispatches_one_run_or_a_campaign(tmp_path, capsys):
     from importlib.metadata import entry_points
+
+    from semi_gym import commands
 
     eps = [ep for ep in entry_points(group="console_scripts") if ep.name == "semi-explore"]
     if not eps:
         pytest.skip("semi-gym is not installed (pip install -e .)")
-    assert eps[0].load() is main
+    assert eps[0].load() is commands.main
+    assert commands.main(["campaign", str(tmp_path / "missing.toml")]) == 2  # the campaign's own error
+    assert "missing.toml" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # the single run's parser
+        commands.main(["--no-such-option"])
 
 
 def test_game_run_writes_every_output_and_hands_pi_r(tmp_path):

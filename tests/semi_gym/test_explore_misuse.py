@@ -9,7 +9,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from semi_gym.explore import build_parser, curve_figure, main  # noqa: E402
+from semi_gym.explore import build_parser, main  # noqa: E402
+from semi_gym.outputs import curve_figure  # noqa: E402
 
 FAST = ["--n-envs", "1", "--n-steps", "64", "--steps", "64", "--no-progress", "--quiet"]
 
@@ -38,7 +39,7 @@ def test_bad_input_exits_2_with_the_fix_and_writes_nothing(tmp_path, capsys, arg
 
 
 def test_arcade_games_take_image_size_from_the_cli(tmp_path):
-    from semi_gym.explore import make_vec_env
+    from semi_gym.envs import make_vec_env
 
     venv = make_vec_env("SEMI/Paddle-AV-v0", 1, env_kwargs={"image_size": 80})
     assert venv.observation_space["image"].shape == (80, 80, 3)
