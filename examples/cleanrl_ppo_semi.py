@@ -41,8 +41,8 @@ from torch.distributions import Categorical, Normal
 
 import semi_envs  # noqa: F401  (registers the SEMI/ ids)
 import semi_reward
-from semi_reward.encoders import MultiModalEncoder
-from semi_reward.fusion import fuse, random_masks
+from semi_reward.nets.encoders import MultiModalEncoder
+from semi_reward.nets.fusion import fuse, random_masks
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:

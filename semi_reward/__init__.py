@@ -16,14 +16,14 @@ Example:
 from __future__ import annotations
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.combined import CombinedReward
-from semi_reward.disagreement import Disagreement
-from semi_reward.icm import ICM
 from semi_reward.modalities import MODALITY_KINDS, resolve_modalities
 from semi_reward.normalization import RewardNormalizer
 from semi_reward.registry import available_rewards, make_reward, register_reward
-from semi_reward.rnd import RND
-from semi_reward.semi import SEMI
+from semi_reward.rewards.combined import CombinedReward
+from semi_reward.rewards.disagreement import Disagreement
+from semi_reward.rewards.icm import ICM
+from semi_reward.rewards.rnd import RND
+from semi_reward.rewards.semi import SEMI
 from semi_reward.wrappers import IntrinsicRewardWrapper, VectorIntrinsicRewardWrapper
 
 __version__ = "0.1.0"

@@ -3,13 +3,13 @@
 This module is one class, and its size (about 700 lines, half of them docstrings) is the size of
 the contract every reward shares: validation, storage, the training schedule, the fused path and
 persistence all act on one state (counters, buffer, optimizer, RNGs); splitting the class would
-spread that state over several files. Its helpers live in :mod:`semi_reward.utils` (validation),
+spread that state over several files. Its helpers live in :mod:`semi_reward.validation` (validation),
 :mod:`semi_reward.buffer` and :mod:`semi_reward.persistence` (files, rebuilding, state checks).
 
 :class:`IntrinsicReward` owns what does not depend on the reward's maths:
 
 * resolving the modalities of a ``Dict`` observation space (:mod:`semi_reward.modalities`);
-* validating every input batch **before** any state changes (:mod:`semi_reward.utils`), so a bad
+* validating every input batch **before** any state changes (:mod:`semi_reward.validation`), so a bad
   batch raises a clear ``ValueError`` and nothing learned so far is lost;
 * a bounded replay buffer (:class:`semi_reward.buffer.ReplayBuffer`) and the online training
   schedule ``learning_starts`` / ``train_freq`` / ``gradient_steps`` / ``batch_size``;
@@ -99,6 +99,7 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from semi_reward.action_codec import ActionCodec
 from semi_reward.buffer import ReplayBuffer
 from semi_reward.feature_cache import FeatureCache
 from semi_reward.modalities import resolve_modalities
@@ -112,8 +113,7 @@ from semi_reward.persistence import (
     saved_hyperparameters,
     write_file,
 )
-from semi_reward.utils import (
-    ActionCodec,
+from semi_reward.validation import (
     batch_size_of,
     require_int,
     to_tensor_dict,
@@ -285,7 +285,7 @@ class IntrinsicReward(abc.ABC):
     def setup_optimizer(self, params=None) -> None:
         """Create Adam over ``params`` (default: all of ``self.nets``), move nets to the device, and
         set the encoders' precision (:attr:`autocast`)."""
-        from semi_reward.encoders import MultiModalEncoder
+        from semi_reward.nets.encoders import MultiModalEncoder
 
         self.nets.to(self.device)
         for module in self.nets.modules():

@@ -45,7 +45,7 @@ from typing import Any, TypeVar
 import numpy as np
 import torch
 
-__all__ = ["FILE_FORMAT", "KINDS", "LEGACY_DEFAULTS", "RUNTIME_OPTIONS", "DamagedFileError", "check_reward_state",
+__all__ = ["FILE_FORMAT", "KINDS", "RUNTIME_OPTIONS", "DamagedFileError", "check_reward_state",
            "check_saved_spaces", "file_kind_of", "plain_value", "read_file", "rebuild_reward", "saved_hyperparameters",
            "state_digest", "write_file"]
 
@@ -217,11 +217,6 @@ def read_file(path: str | os.PathLike, kind: str, caller: str) -> dict:
 #: Constructor options that change where or how fast a reward runs, not its numbers: a state may
 #: be loaded into a reward built with other values of these.
 RUNTIME_OPTIONS = frozenset({"device", "num_threads", "autocast", "seed", "metadata"})
-#: Defaults that changed since states were first saved without their ``hyperparameters``: such a
-#: state was trained with these unless its ``init_kwargs`` passed the option. (The committed
-#: results hold such states: benchmarks/flee_study.py loads them.)
-LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {"semi_reward.semi:SEMI": {"temperature": 0.1}}
-
 
 def plain_value(value: Any) -> bool:
     """Whether ``value`` is kept among a state's hyperparameters: None, a number, a string, or a
@@ -232,12 +227,12 @@ def plain_value(value: Any) -> bool:
 
 
 def saved_hyperparameters(state: Mapping[str, Any]) -> dict[str, Any]:
-    """The options a saved reward state was trained with: its ``hyperparameters``, or for a state
-    saved before they were, its passed ``init_kwargs`` over :data:`LEGACY_DEFAULTS`."""
+    """The options a saved reward state was trained with: its ``hyperparameters`` (every option,
+    defaults included, so that a changed default cannot change what a saved reward computes), or
+    for a hand-made state without them its passed ``init_kwargs``."""
     if isinstance(state.get("hyperparameters"), Mapping):
         return dict(state["hyperparameters"])
-    passed = {k: v for k, v in dict(state.get("init_kwargs") or {}).items() if plain_value(v)}
-    return {**LEGACY_DEFAULTS.get(str(state.get("class")), {}), **passed}
+    return {k: v for k, v in dict(state.get("init_kwargs") or {}).items() if plain_value(v)}
 
 
 def rebuild_reward(spec: Mapping[str, Any], base: type[R], device: str | torch.device | None = None, *,

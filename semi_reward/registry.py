@@ -15,10 +15,10 @@ name                reward
 ==================  =============================================================================
 ``semi-p``          :class:`semi_reward.SEMI` with ``use_action=False``: perceptual incongruity only
 ``semi-pa``         :class:`semi_reward.SEMI`: perceptual + action incongruity (alias ``semi``)
-``icm``             :class:`semi_reward.icm.ICM`, curiosity (Pathak et al. 2017) (alias ``curiosity``)
-``icm-random``      :class:`semi_reward.icm.ICM` with random features (Burda et al. 2018)
-``disagreement``    :class:`semi_reward.disagreement.Disagreement` (Pathak et al. 2019)
-``rnd``             :class:`semi_reward.rnd.RND` (Burda et al. 2018)
+``icm``             :class:`semi_reward.rewards.icm.ICM`, curiosity (Pathak et al. 2017) (alias ``curiosity``)
+``icm-random``      :class:`semi_reward.rewards.icm.ICM` with random features (Burda et al. 2018)
+``disagreement``    :class:`semi_reward.rewards.disagreement.Disagreement` (Pathak et al. 2019)
+``rnd``             :class:`semi_reward.rewards.rnd.RND` (Burda et al. 2018)
 ==================  =============================================================================
 
 Example:
@@ -50,8 +50,8 @@ from typing import Any
 from gymnasium import spaces
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.combined import CombinedReward, check_term_weight
 from semi_reward.modalities import resolve_modalities
+from semi_reward.rewards.combined import CombinedReward, check_term_weight
 
 __all__ = ["make_reward", "parse_spec", "register_reward", "unregister_reward", "available_rewards"]
 
@@ -71,12 +71,12 @@ class _Entry:
 
 
 _REGISTRY: dict[str, _Entry] = {
-    "semi-p": _Entry("semi_reward.semi:SEMI", {"use_action": False}, 2, "SEMI, perceptual incongruity only"),
-    "semi-pa": _Entry("semi_reward.semi:SEMI", {"use_action": True}, 2, "SEMI, perceptual + action incongruity"),
-    "icm": _Entry("semi_reward.icm:ICM", {}, 1, "curiosity, Pathak et al. 2017"),
-    "icm-random": _Entry("semi_reward.icm:ICM", {"random_features": True}, 1, "curiosity on random features, Burda et al. 2018"),
-    "disagreement": _Entry("semi_reward.disagreement:Disagreement", {}, 1, "ensemble disagreement, Pathak et al. 2019"),
-    "rnd": _Entry("semi_reward.rnd:RND", {}, 1, "random network distillation, Burda et al. 2018"),
+    "semi-p": _Entry("semi_reward.rewards.semi:SEMI", {"use_action": False}, 2, "SEMI, perceptual incongruity only"),
+    "semi-pa": _Entry("semi_reward.rewards.semi:SEMI", {"use_action": True}, 2, "SEMI, perceptual + action incongruity"),
+    "icm": _Entry("semi_reward.rewards.icm:ICM", {}, 1, "curiosity, Pathak et al. 2017"),
+    "icm-random": _Entry("semi_reward.rewards.icm:ICM", {"random_features": True}, 1, "curiosity on random features, Burda et al. 2018"),
+    "disagreement": _Entry("semi_reward.rewards.disagreement:Disagreement", {}, 1, "ensemble disagreement, Pathak et al. 2019"),
+    "rnd": _Entry("semi_reward.rewards.rnd:RND", {}, 1, "random network distillation, Burda et al. 2018"),
 }
 _ALIASES: dict[str, str] = {"semi": "semi-pa", "curiosity": "icm"}
 _BUILTIN = frozenset(_REGISTRY) | frozenset(_ALIASES)
@@ -105,7 +105,7 @@ def register_reward(
         overwrite: allow replacing an existing name.
 
     Example:
-        >>> from semi_reward.rnd import RND
+        >>> from semi_reward.rewards.rnd import RND
         >>> register_reward("rnd-full", RND, defaults={"update_proportion": 1.0})
         >>> "rnd-full" in available_rewards()
         True

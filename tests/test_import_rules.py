@@ -217,7 +217,7 @@ def test_the_rules_catch_each_kind_of_forbidden_import(tmp_path):
         "semi_reward/wrappers/__init__.py": "",
         "semi_reward/wrappers/common.py": "from .. import make_reward\n",
         "semi_reward/sb3/vec_env.py": "import stable_baselines3\n",  # the SB3 integration may
-        "semi_envs/arcade/games/paddle.py": "from semi_envs.fetch import rgbd\nimport semi_reward.utils\n",
+        "semi_envs/arcade/games/paddle.py": "from semi_envs.fetch import rgbd\nimport semi_reward.validation\n",
         "semi_envs/play.py": "import semi_gym.explore\n",
         "semi_gym/explore.py": "from semi_reward import make_reward\nimport semi_envs\n",  # the apps may
     }
@@ -226,7 +226,7 @@ def test_the_rules_catch_each_kind_of_forbidden_import(tmp_path):
         (tmp_path / rel).write_text(text)
     found = {rule: violations(rule, tmp_path) for rule in RULES}
     assert found == {
-        "semi_envs never imports semi_reward": ["semi_envs/arcade/games/paddle.py:2 imports semi_reward.utils"],
+        "semi_envs never imports semi_reward": ["semi_envs/arcade/games/paddle.py:2 imports semi_reward.validation"],
         "semi_reward never imports semi_envs": [],
         "the reward core never imports stable_baselines3, ray or the apps": [
             "semi_reward/base.py:2 imports stable_baselines3"],

@@ -1,6 +1,6 @@
 """Ray RLlib integration (new API stack): multisensory PPO module and the intrinsic reward on the Learner.
 
-* :class:`MultiModalPPOModule`: a ``TorchRLModule`` with one :mod:`semi_reward.encoders` encoder
+* :class:`MultiModalPPOModule`: a ``TorchRLModule`` with one :mod:`semi_reward.nets.encoders` encoder
   per modality, fused with modality dropout (paper Eq. 3), policy and value heads.
 * :class:`IntrinsicRewardModule`: a learner-only module holding any :mod:`semi_reward` reward,
   its normalizers and SEMI's pi_r (a lagged copy of the policy module), saved with checkpoints.

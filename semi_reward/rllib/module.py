@@ -2,9 +2,9 @@
 
 RLlib's default model rejects a ``Dict`` observation holding an image. :class:`MultiModalPPOModule`
 is the RLlib counterpart of :class:`semi_reward.sb3.MultiModalExtractor` with SB3's actor-critic
-heads: one :class:`semi_reward.encoders.MultiModalEncoder` branch per modality (the same encoders
+heads: one :class:`semi_reward.nets.encoders.MultiModalEncoder` branch per modality (the same encoders
 SEMI's reward model uses), fused by the mean of the present features
-(:func:`semi_reward.fusion.fuse`), shared by a policy head and a value head (4-layer MLPs of 256
+(:func:`semi_reward.nets.fusion.fuse`), shared by a policy head and a value head (4-layer MLPs of 256
 units each, the paper's policy).
 
 Modality dropout follows the SB3 extractor's choice: in ``forward_train`` (the PPO loss) each
@@ -47,27 +47,16 @@ from gymnasium import spaces
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.apis import ValueFunctionAPI
 from ray.rllib.core.rl_module.torch import TorchRLModule
-from torch import nn
 
-from semi_reward.encoders import MultiModalEncoder
-from semi_reward.fusion import fuse, random_masks, subset_masks
+from semi_reward.action_codec import ActionCodec
 from semi_reward.modalities import resolve_modalities
-from semi_reward.utils import ActionCodec
+from semi_reward.nets.encoders import MultiModalEncoder
+from semi_reward.nets.fusion import fuse, random_masks, subset_masks
+from semi_reward.nets.layers import mlp
 
 __all__ = ["MultiModalPPOModule", "mlp"]
 
 _SUPPORTED_ACTIONS = (spaces.Discrete, spaces.Box)
-
-
-def mlp(inp: int, out: int, hidden: int, layers: int) -> nn.Sequential:
-    """``layers`` linear layers (ReLU between them) from ``inp`` to ``out`` through ``hidden`` units."""
-    mods: list[nn.Module] = []
-    prev = inp
-    for _ in range(layers - 1):
-        mods += [nn.Linear(prev, hidden), nn.ReLU()]
-        prev = hidden
-    mods.append(nn.Linear(prev, out))
-    return nn.Sequential(*mods)
 
 
 class MultiModalPPOModule(TorchRLModule, ValueFunctionAPI):
@@ -96,8 +85,8 @@ class MultiModalPPOModule(TorchRLModule, ValueFunctionAPI):
         self.codec = ActionCodec(self.action_space)
         # Box: the diagonal Gaussian's inputs are the mean and the log-std of every dimension.
         out = self.codec.dim * (2 if isinstance(self.action_space, spaces.Box) else 1)
-        self.pi = mlp(self.feature_dim, out, hidden, layers)
-        self.vf = mlp(self.feature_dim, 1, hidden, layers)
+        self.pi = mlp([self.feature_dim, *[hidden] * (layers - 1), out])
+        self.vf = mlp([self.feature_dim, *[hidden] * (layers - 1), 1])
         self.register_buffer("_subsets", subset_masks(len(self.modalities)), persistent=False)
 
     @property
@@ -137,7 +126,7 @@ class MultiModalPPOModule(TorchRLModule, ValueFunctionAPI):
 
     @torch.no_grad()
     def subset_action_outputs(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """The policy on every non-empty modality subset (:func:`semi_reward.fusion.subset_masks` order).
+        """The policy on every non-empty modality subset (:func:`semi_reward.nets.fusion.subset_masks` order).
 
         Returns:
             ``(S, B, A)``: action probabilities (``Discrete``) or the Gaussian mean clipped and

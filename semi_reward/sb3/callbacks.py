@@ -29,7 +29,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.vec_env import VecEnv
 
-from semi_reward.fusion import fuse, subset_masks
+from semi_reward.nets.fusion import fuse, subset_masks
 from semi_reward.sb3.extractor import MultiModalExtractor
 
 __all__ = ["PolicySyncCallback", "RewardLoggerCallback", "find_intrinsic_wrapper", "lagged_policy_fn"]

@@ -3,8 +3,8 @@
 SEMI's policy "takes action a_t given multisensory observation O_t with modality dropout as input"
 and pi_r, the lagged copy of that policy, is evaluated on all ``2**M - 1`` non-empty subsets of
 the modalities (paper, Sec. 3.2-3.3). :class:`MultiModalExtractor` gives an SB3 policy exactly that
-front end: one :class:`semi_reward.encoders.MultiModalEncoder` branch per modality, then the mean of
-the features that are present (:func:`semi_reward.fusion.fuse`). SB3's MLP heads sit on top, so
+front end: one :class:`semi_reward.nets.encoders.MultiModalEncoder` branch per modality, then the mean of
+the features that are present (:func:`semi_reward.nets.fusion.fuse`). SB3's MLP heads sit on top, so
 ``net_arch=[256, 256, 256]`` plus the output layer gives the paper's 4-layer MLP policy.
 
 Which modalities are dropped:
@@ -43,9 +43,9 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from semi_reward.encoders import MultiModalEncoder
-from semi_reward.fusion import fuse, subset_masks
 from semi_reward.modalities import resolve_modalities
+from semi_reward.nets.encoders import MultiModalEncoder
+from semi_reward.nets.fusion import fuse, subset_masks
 
 __all__ = ["MultiModalExtractor", "multimodal_policy_kwargs"]
 

@@ -11,7 +11,7 @@ from _semi_reward_envs import GridAV
 
 from semi_reward import make_reward
 from semi_reward.base import bf16_native
-from semi_reward.encoders import MultiModalEncoder
+from semi_reward.nets.encoders import MultiModalEncoder
 
 MODALITIES = {"image": "image", "audio": "audio", "state": "vector"}
 SMALL = {"feature_dim": 16, "batch_size": 32, "learning_starts": 32, "train_freq": 32, "seed": 0}

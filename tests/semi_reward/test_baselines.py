@@ -10,17 +10,17 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from semi_reward import ICM, RND, Disagreement, IntrinsicReward
-from semi_reward.baseline_encoders import (
+from semi_reward.feature_cache import FeatureCache
+from semi_reward.nets.baseline_encoders import (
     LogMelAudioEncoder,
     NatureConvEncoder,
     build_baseline_encoder,
     mel_filterbank,
 )
-from semi_reward.encoders import AudioEncoder, ConvEncoder
-from semi_reward.feature_cache import FeatureCache
-from semi_reward.layers import EnsembleMLP
+from semi_reward.nets.encoders import AudioEncoder, ConvEncoder
+from semi_reward.nets.layers import EnsembleMLP
+from semi_reward.nets.running_stats import ModalityNormalizer
 from semi_reward.persistence import DamagedFileError
-from semi_reward.running_stats import ModalityNormalizer
 
 IMG = spaces.Box(0, 255, (16, 16, 3), np.uint8)
 VEC = spaces.Box(-1.0, 1.0, (4,), np.float32)
@@ -438,7 +438,7 @@ def test_logmel_audio_encoder_shapes_frequency_and_option():
 
 def test_epoch_indices_cover_every_row_once_per_epoch():
     from semi_reward.buffer import ReplayBuffer
-    from semi_reward.icm import SegmentReplayBuffer
+    from semi_reward.rewards.icm import SegmentReplayBuffer
 
     rows = (np.arange(40) + 90) % 100  # a ring wrap-around
     for buf in (ReplayBuffer(SPACE, ["state"], DISCRETE, 100, seed=0),

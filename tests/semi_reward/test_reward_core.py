@@ -10,12 +10,13 @@ from gymnasium import spaces
 from hypothesis import given
 from hypothesis import strategies as st
 
+from semi_reward.action_codec import ActionCodec
 from semi_reward.base import IntrinsicReward
 from semi_reward.buffer import ReplayBuffer
-from semi_reward.encoders import AudioEncoder, ConvEncoder, MultiModalEncoder, VectorEncoder
-from semi_reward.fusion import fuse, random_masks, subset_masks
 from semi_reward.modalities import guess_kind, resolve_modalities
-from semi_reward.utils import ActionCodec, validate_actions, validate_observations
+from semi_reward.nets.encoders import AudioEncoder, ConvEncoder, MultiModalEncoder, VectorEncoder
+from semi_reward.nets.fusion import fuse, random_masks, subset_masks
+from semi_reward.validation import validate_actions, validate_observations
 
 IMG = spaces.Box(0, 255, (16, 16, 3), np.uint8)
 AUD = spaces.Box(-1.0, 1.0, (256,), np.float32)

@@ -229,7 +229,7 @@ def test_combined_reward_files_round_trip(tmp_path):
     assert [n for n, _, _ in back.terms()] == [n for n, _, _ in combined.terms()]
     with pytest.raises(ValueError, match="single .*RND.*combination"):
         combined.load_file(_save(trained(), tmp_path))
-    with pytest.raises(ValueError, match="holds a semi_reward.combined:CombinedReward"):
+    with pytest.raises(ValueError, match="holds a semi_reward.rewards.combined:CombinedReward"):
         trained().load_file(tmp_path / "c.pt")
 
 

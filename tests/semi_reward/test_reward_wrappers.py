@@ -397,7 +397,7 @@ def test_frame_stacked_observations_below_the_wrapper(spec):
 
 
 def test_stacked_frames_are_channels_of_one_image():
-    from semi_reward.encoders import ConvEncoder
+    from semi_reward.nets.encoders import ConvEncoder
 
     stacked = ConvEncoder(spaces.Box(0, 255, (2, 16, 16, 3), np.uint8), 8)
     flat = ConvEncoder(spaces.Box(0, 255, (16, 16, 6), np.uint8), 8)

@@ -192,7 +192,7 @@ class RecordingReward(IntrinsicReward):
         self.policy_fn = fn
 
     def _score(self, obs, actions, next_obs):
-        from semi_reward.fusion import subset_masks
+        from semi_reward.nets.fusion import subset_masks
 
         outs = torch.stack([self.policy_fn(next_obs, m) for m in subset_masks(len(self.modality_keys))])
         return {"action": (outs - outs.mean(0)).pow(2).sum(-1).mean(0)}

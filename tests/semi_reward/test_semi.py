@@ -15,8 +15,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from semi_reward import SEMI, IntrinsicReward, VectorIntrinsicRewardWrapper
-from semi_reward.fusion import fuse
-from semi_reward.incongruity import (
+from semi_reward.nets.fusion import fuse
+from semi_reward.nets.incongruity import (
     action_incongruity,
     false_negative_mask,
     perceptual_losses,
@@ -500,22 +500,15 @@ def test_default_schedule_learns_planted_incongruity_where_one_minibatch_a_round
 
 
 def test_a_file_keeps_the_options_it_was_trained_with(tmp_path):
-    """Defaults change (SEMI's temperature: 0.1, then 0.05); a file must not be read at the new one."""
+    """Defaults change (SEMI's temperature: 0.1, then 0.05); a file rebuilds at the options it was
+    trained with, defaults included, and refuses a reward built otherwise."""
     env = GridAV()
     semi = semi_for(env.observation_space, metadata=env.metadata)
-    assert semi.hyperparameters()["temperature"] == semi.temperature
     state = semi.state_dict()
-    # a state of a file written before options were saved, by a reward built at the old default
-    legacy = {k: v for k, v in state.items() if k != "hyperparameters"}
-    legacy["init_kwargs"] = {k: v for k, v in legacy["init_kwargs"].items() if k != "temperature"}
+    assert state["hyperparameters"]["temperature"] == semi.temperature == 0.05
+    old_default = {**state, "hyperparameters": {**state["hyperparameters"], "temperature": 0.1}}
     with pytest.raises(ValueError, match=r"trained with temperature=0\.1 \(here 0\.05\).*temperature=0\.1"):
-        semi.load_state_dict(legacy)
-    from semi_reward.persistence import write_file
-
-    write_file(tmp_path / "old.pt", "reward", legacy)
-    back = IntrinsicReward.load(tmp_path / "old.pt")
-    assert back.temperature == 0.1  # rebuilt at the options it was trained with
-    # a file of today's format rebuilds at its own options whatever the defaults
+        semi.load_state_dict(old_default)
     hotter = semi_for(env.observation_space, metadata=env.metadata, temperature=0.3)
     hotter.save(tmp_path / "hot.pt")
     assert IntrinsicReward.load(tmp_path / "hot.pt").temperature == 0.3

@@ -7,7 +7,7 @@ import torch
 from gymnasium import spaces
 
 from semi_reward import SEMI
-from semi_reward.running_stats import RunningWhitening
+from semi_reward.nets.running_stats import RunningWhitening
 
 
 def _small_object_scenes(n: int, seed: int = 0) -> dict[str, np.ndarray]:

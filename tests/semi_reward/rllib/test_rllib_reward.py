@@ -18,7 +18,7 @@ from ray.rllib.core import DEFAULT_MODULE_ID, Columns  # noqa: E402
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode  # noqa: E402
 from ray.rllib.evaluation.postprocessing import Postprocessing  # noqa: E402
 
-from semi_reward.fusion import fuse, subset_masks  # noqa: E402
+from semi_reward.nets.fusion import fuse, subset_masks  # noqa: E402
 from semi_reward.rllib import (  # noqa: E402
     REWARD_MODULE_ID,
     IntrinsicRewardConnector,

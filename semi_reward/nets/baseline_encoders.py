@@ -3,12 +3,12 @@
 * :class:`NatureConvEncoder`: the image trunk of the baselines' own papers (Mnih et al. 2015's
   "nature" CNN: conv 8x8/4-32, 4x4/2-64, 3x3/1-64, then Linear), which RND (Burda et al. 2018),
   large-scale curiosity (Burda et al. 2018) and Disagreement (Pathak et al. 2019) use. It keeps the
-  preprocessing of :class:`semi_reward.encoders.ConvEncoder` (dtype scaling, HWC/CHW, shrinking of
+  preprocessing of :class:`semi_reward.nets.encoders.ConvEncoder` (dtype scaling, HWC/CHW, shrinking of
   large renders); about 3.3 M multiply-adds for a 64x64 RGB image. For ``uint8`` images the
   ``1/255`` scaling is folded into the first convolution's weights (one pass less over the pixels).
 * :class:`LogMelAudioEncoder`: the baselines' audio front end, a 40-band log-mel spectrogram (one
   FFT per window, one matrix product for the filterbank) into a small 1D ConvNet (32 channels).
-* :func:`build_baseline_encoder`: a :class:`semi_reward.encoders.MultiModalEncoder` (one encoder
+* :func:`build_baseline_encoder`: a :class:`semi_reward.nets.encoders.MultiModalEncoder` (one encoder
   per modality: audio through :class:`LogMelAudioEncoder` -- or SEMI's STFT + 1D ConvNet with
   ``audio_encoder="stft"`` --, vectors through an MLP) whose image/depth encoders are the nature
   trunk (``image_encoder="nature"``, the default) or the shared 5-layer ConvNet that SEMI uses
@@ -16,9 +16,9 @@
 * :func:`fused_features`: features of all modalities fused by their mean (the SEMI paper's Eq. 3
   with every modality present), so a baseline sees every sense at once.
 
-Their other parts: :class:`semi_reward.layers.EnsembleMLP` (Disagreement),
+Their other parts: :class:`semi_reward.nets.layers.EnsembleMLP` (Disagreement),
 :class:`semi_reward.feature_cache.FeatureCache` (ICM, Disagreement) and
-:class:`semi_reward.running_stats.ModalityNormalizer` (RND).
+:class:`semi_reward.nets.running_stats.ModalityNormalizer` (RND).
 
 Example:
     >>> import numpy as np, torch
@@ -43,7 +43,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 from torch import nn
 
-from semi_reward.encoders import AudioEncoder, ConvEncoder, MultiModalEncoder
+from semi_reward.nets.encoders import AudioEncoder, ConvEncoder, MultiModalEncoder
 
 __all__ = [
     "IMAGE_ENCODERS",
@@ -65,7 +65,7 @@ NATURE_MIN_SIDE = 36
 class NatureConvEncoder(ConvEncoder):
     """Mnih et al. (2015) CNN (8x8/4-32, 4x4/2-64, 3x3/1-64, ReLU) then ``Linear -> feature_dim``.
 
-    Preprocessing is :meth:`semi_reward.encoders.ConvEncoder.preprocess` (uint8 to [0, 1], floats
+    Preprocessing is :meth:`semi_reward.nets.encoders.ConvEncoder.preprocess` (uint8 to [0, 1], floats
     scaled by finite bounds, channels-first, sides above 96 shrunk by area averaging).
 
     Args:
@@ -150,7 +150,7 @@ class LogMelAudioEncoder(nn.Module):
     """Log-mel spectrogram then a 1D ConvNet (32 channels): the baselines' audio encoder.
 
     Raw audio ``(L,)`` or ``(K, L)`` (``uint8`` / ``int16`` / float, scaled like
-    :class:`semi_reward.encoders.AudioEncoder`) is cut into Hann-windowed frames (``n_fft`` = the
+    :class:`semi_reward.nets.encoders.AudioEncoder`) is cut into Hann-windowed frames (``n_fft`` = the
     power of two nearest ``L / 4`` in [16, 512], hop ``n_fft / 2``, reflect-padded at both ends:
     ``torch.stft``'s ``center=True`` framing), ``torch.fft.rfft`` per frame, the power spectrum is
     pooled into ``min(40, n_fft / 2 + 1)`` mel bands by one matrix product (real and imaginary
@@ -253,7 +253,7 @@ def build_baseline_encoder(
         image_encoder: ``"nature"`` (default; images smaller than 36 pixels a side fall back to the
             5-layer ConvNet, which handles any size) or ``"semi"`` (the shared 5-layer ConvNet).
         audio_encoder: ``"logmel"`` (default, :class:`LogMelAudioEncoder`) or ``"stft"``
-            (:class:`semi_reward.encoders.AudioEncoder`, SEMI's).
+            (:class:`semi_reward.nets.encoders.AudioEncoder`, SEMI's).
 
     Example:
         >>> space = spaces.Dict({"a": spaces.Box(0, 255, (16, 16, 3), np.uint8),

@@ -53,8 +53,8 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.modalities import MODALITY_KINDS, image_layout
-from semi_reward.running_stats import RunningWhitening
-from semi_reward.utils import usable_bounds
+from semi_reward.nets.running_stats import RunningWhitening
+from semi_reward.validation import usable_bounds
 
 __all__ = [
     "ConvEncoder",
@@ -67,7 +67,7 @@ __all__ = [
 
 
 def _finite_bounds(space: spaces.Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Flat ``low``, ``high`` (float64) and their :func:`~semi_reward.utils.usable_bounds` mask."""
+    """Flat ``low``, ``high`` (float64) and their :func:`~semi_reward.validation.usable_bounds` mask."""
     low = np.asarray(space.low, dtype=np.float64).reshape(-1)
     high = np.asarray(space.high, dtype=np.float64).reshape(-1)
     return low, high, usable_bounds(low, high)
@@ -299,7 +299,7 @@ class MultiModalEncoder(nn.Module):
 
 
 class WhitenedEncoder(nn.Module):
-    """A :class:`~semi_reward.encoders.ConvEncoder` or :class:`~semi_reward.encoders.AudioEncoder`
+    """A :class:`~semi_reward.nets.encoders.ConvEncoder` or :class:`~semi_reward.nets.encoders.AudioEncoder`
     whose network sees its preprocessed input whitened by :class:`RunningWhitening`."""
 
     def __init__(self, encoder: nn.Module, space: spaces.Box):

@@ -11,7 +11,7 @@ Defaults and choices (Burda et al. and cleanrl's ``ppo_rnd_envpool`` where they 
 
 * observation normalization per modality: each modality key is whitened element-wise by its own
   running mean and standard deviation and clipped to [-5, 5]
-  (:class:`semi_reward.running_stats.ModalityNormalizer`); the statistics take in the newly stored
+  (:class:`semi_reward.nets.running_stats.ModalityNormalizer`); the statistics take in the newly stored
   observations just before each training round (RND and cleanrl update them once per rollout,
   before training), at the latest every ``train_freq`` transitions, and from the very first batch
   (which replaces a prior: a uniform distribution over the space's bounds, uint8 pixels mean
@@ -27,7 +27,7 @@ Defaults and choices (Burda et al. and cleanrl's ``ppo_rnd_envpool`` where they 
   base schedule (a minibatch of 256 every 256 new transitions) that is 0.25 predictor samples per
   observation; pass ``update_proportion=1.0`` to train on all of them.
 * only O_{t+1} is stored in the replay buffer (half the memory of a transition-based reward).
-* audio through :class:`semi_reward.baseline_encoders.LogMelAudioEncoder` (``audio_encoder="stft"``:
+* audio through :class:`semi_reward.nets.baseline_encoders.LogMelAudioEncoder` (``audio_encoder="stft"``:
   SEMI's STFT encoder).
 * Speed, rollouts: with ``train_on="new"`` (an epoch over each rollout, as RND and cleanrl train),
   :meth:`score_and_observe` on a rollout runs one pass per minibatch: the fixed target's features
@@ -65,10 +65,10 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.baseline_encoders import build_baseline_encoder, fused_features
-from semi_reward.layers import mlp
-from semi_reward.running_stats import ModalityNormalizer
-from semi_reward.utils import require_int
+from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
+from semi_reward.nets.layers import mlp
+from semi_reward.nets.running_stats import ModalityNormalizer
+from semi_reward.validation import require_int
 
 __all__ = ["RND"]
 
@@ -82,9 +82,9 @@ class RND(IntrinsicReward):
         update_proportion: fraction of each minibatch the predictor trains on, in (0, 1].
         hidden_dim: width of the predictor's extra layers.
         clip: observations are clipped to ``[-clip, clip]`` after whitening.
-        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_encoders`).
-        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_encoders.LogMelAudioEncoder`) or
-            ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
+        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.nets.baseline_encoders`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.nets.baseline_encoders.LogMelAudioEncoder`) or
+            ``"stft"`` (SEMI's :class:`semi_reward.nets.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
     Components: ``prediction_error`` (= ``total``).

@@ -44,7 +44,7 @@ class CombinedReward(IntrinsicReward):
     Example:
         >>> import numpy as np
         >>> from gymnasium import spaces
-        >>> from semi_reward.rnd import RND
+        >>> from semi_reward.rewards.rnd import RND
         >>> space = spaces.Dict({"v": spaces.Box(-1.0, 1.0, (4,), np.float32)})
         >>> a, b = RND(space, spaces.Discrete(2), seed=0), RND(space, spaces.Discrete(2), seed=1)
         >>> [(n, w) for n, w, _ in CombinedReward([(a, 1.0), (b, 2.0)]).terms()]

@@ -17,7 +17,7 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
-from semi_reward.utils import usable_bounds
+from semi_reward.validation import usable_bounds
 
 __all__ = ["RunningWhitening", "RunningScale", "ModalityNormalizer"]
 

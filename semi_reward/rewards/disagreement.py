@@ -21,7 +21,7 @@ Defaults and choices, after the authors' code (``pathak22/exploration-by-disagre
   diverse); squared error averaged over feature dimensions;
 * forward models: MLPs ``[phi, a] -> 256 -> 256 -> F`` with the action concatenated to the input
   of every layer and leaky ReLUs (theirs: 512 wide with residual blocks), evaluated together as
-  one batched matrix product (:class:`semi_reward.layers.EnsembleMLP`);
+  one batched matrix product (:class:`semi_reward.nets.layers.EnsembleMLP`);
 * Adam ``learning_rate=1e-3`` (the base default; theirs is 1e-4 with 3 PPO epochs per rollout);
 * schedule from :class:`semi_reward.base.IntrinsicReward`: one minibatch of 256 every 256 new
   transitions.
@@ -30,7 +30,7 @@ Defaults and choices, after the authors' code (``pathak22/exploration-by-disagre
   ``train_on="new"``, :meth:`score_and_observe` on a rollout encodes its frames once, trains the
   epoch on those features (no cache lookups) and takes each reward, the ensemble's variance, from
   the training forward pass of its minibatch before the gradient step (see :mod:`semi_reward.base`).
-* Audio goes through :class:`semi_reward.baseline_encoders.LogMelAudioEncoder` (``audio_encoder="stft"``
+* Audio goes through :class:`semi_reward.nets.baseline_encoders.LogMelAudioEncoder` (``audio_encoder="stft"``
   for SEMI's encoder).
 
 Example:
@@ -61,10 +61,10 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.feature_cache import FeatureCache
-from semi_reward.layers import EnsembleMLP
-from semi_reward.utils import require_int
+from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
+from semi_reward.nets.layers import EnsembleMLP
+from semi_reward.validation import require_int
 
 __all__ = ["Disagreement", "ActionConditionedEnsemble", "ensemble_variance"]
 
@@ -122,9 +122,9 @@ class Disagreement(IntrinsicReward):
         ensemble_size: number of forward models (at least 2).
         hidden_dim: hidden width of each forward model.
         keep_prob: fraction of each minibatch every model trains on (drawn per model).
-        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_encoders`).
-        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_encoders.LogMelAudioEncoder`) or
-            ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
+        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.nets.baseline_encoders`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.nets.baseline_encoders.LogMelAudioEncoder`) or
+            ``"stft"`` (SEMI's :class:`semi_reward.nets.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
     Components: ``ensemble_variance`` (= ``total``).

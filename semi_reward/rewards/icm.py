@@ -8,7 +8,7 @@ is the forward model's error in feature space,
 
 and the networks minimise ``(1 - beta) * L_inverse + beta * L_forward`` with ``beta = 0.2``.
 
-Multisensory: phi is one encoder per modality (:func:`semi_reward.baseline_encoders.build_baseline_encoder`)
+Multisensory: phi is one encoder per modality (:func:`semi_reward.nets.baseline_encoders.build_baseline_encoder`)
 whose features are fused by their mean (the SEMI paper's Eq. 3 with every modality present), so
 the forward model predicts the fused features of sight and sound together.
 
@@ -18,7 +18,7 @@ Defaults and choices (the paper's where it gives them):
   ``1/2 ||.||^2`` summed over features and averaged over the batch; inverse loss: cross-entropy
   for ``Discrete`` (and per component for ``MultiDiscrete``), binary cross-entropy for
   ``MultiBinary``, squared error of ``tanh`` outputs against actions scaled to [-1, 1] for ``Box``
-  (:meth:`semi_reward.utils.ActionCodec.imitation_loss`).
+  (:meth:`semi_reward.validation.ActionCodec.imitation_loss`).
 * Both losses train the encoder, as in Pathak et al.'s code (the inverse loss keeps the features
   from collapsing); the reward scale itself (their ``eta``) is left to the wrappers' normalization.
 * Forward model ``[phi, a] -> 256 -> F``, inverse model ``[phi_t, phi_t+1] -> 256 -> |A|``
@@ -49,7 +49,7 @@ Defaults and choices (the paper's where it gives them):
   transitions has 65 distinct frames however the envs' rows interleave (64 + n_envs for segments
   of consecutive rows): about 8% less training work with 8 envs; the frame digests are computed
   once per rollout.
-* Audio goes through :class:`semi_reward.baseline_encoders.LogMelAudioEncoder` (40 log-mel bands into
+* Audio goes through :class:`semi_reward.nets.baseline_encoders.LogMelAudioEncoder` (40 log-mel bands into
   a 32-channel 1D ConvNet; ``audio_encoder="stft"`` for SEMI's encoder).
 
 Example:
@@ -79,11 +79,11 @@ import torch
 from gymnasium import spaces
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.buffer import ReplayBuffer
 from semi_reward.feature_cache import FeatureCache
-from semi_reward.layers import mlp
-from semi_reward.utils import require_int
+from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
+from semi_reward.nets.layers import mlp
+from semi_reward.validation import require_int
 
 __all__ = ["ICM", "SegmentReplayBuffer"]
 
@@ -140,9 +140,9 @@ class ICM(IntrinsicReward):
         hidden_dim: hidden width of the forward and inverse models.
         random_features: freeze the encoder at random initialisation and drop the inverse model.
         segment_length: consecutive stored transitions per minibatch segment (1: independent).
-        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.baseline_encoders`).
-        audio_encoder: ``"logmel"`` (:class:`semi_reward.baseline_encoders.LogMelAudioEncoder`) or
-            ``"stft"`` (SEMI's :class:`semi_reward.encoders.AudioEncoder`).
+        image_encoder: ``"nature"`` or ``"semi"`` (see :mod:`semi_reward.nets.baseline_encoders`).
+        audio_encoder: ``"logmel"`` (:class:`semi_reward.nets.baseline_encoders.LogMelAudioEncoder`) or
+            ``"stft"`` (SEMI's :class:`semi_reward.nets.encoders.AudioEncoder`).
         **kwargs: :class:`semi_reward.base.IntrinsicReward` arguments (modalities, schedule, seed...).
 
     Components: ``forward_error`` (= ``total``), the forward model's squared error / 2.

@@ -34,7 +34,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from gymnasium import spaces
 
-from semi_reward.utils import usable_bounds
+from semi_reward.validation import usable_bounds
 
 __all__ = ["StreamDigest", "QUANTUM"]
 

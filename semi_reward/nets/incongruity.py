@@ -1,4 +1,4 @@
-"""SEMI's incongruity measures as functions of features (the paper's Eq. 1-4; :mod:`semi_reward.semi`).
+"""SEMI's incongruity measures as functions of features (the paper's Eq. 1-4; :mod:`semi_reward.rewards.semi`).
 
 * :func:`perceptual_losses`: Eq. 2, the contrastive loss of every ordered pair of modalities of
   every observation against a reference batch; :func:`perceptual_reward` sums a pair's losses
@@ -59,7 +59,7 @@ def false_negative_mask(digests: torch.Tensor, reference: torch.Tensor | None = 
 
     Args:
         digests: ``(B, M)`` stream digests of the anchors' observations
-            (:class:`semi_reward.duplicates.StreamDigest`).
+            (:class:`semi_reward.digest.StreamDigest`).
         reference: ``(R, M)`` digests of the reference observations (``None``: in-batch).
 
     Example:

@@ -7,7 +7,7 @@ The reward of a transition ``(O_t, a_t, O_{t+1})`` looks at the **new** observat
 
     r_t = r^p(O_{t+1}) + \gamma \, r^a(O_{t+1})
 
-**Perceptual incongruity** (Eq. 1-2). Encoders ``f_1..f_M`` (:mod:`semi_reward.encoders`) map the
+**Perceptual incongruity** (Eq. 1-2). Encoders ``f_1..f_M`` (:mod:`semi_reward.nets.encoders`) map the
 M modality streams to features; ``sim`` is their cosine; for the positive pair
 ``(o^i_k, o^j_k)`` of observation ``k`` in a set of N observations,
 
@@ -31,8 +31,8 @@ elimination, a stream ``o^m_n`` of another observation leaves the denominator of
 ``o^i_k`` when it duplicates ``o^m_k`` (a copy of the positive, of the anchor, or of the
 observation's other streams), or when ``o^i_n`` duplicates the anchor (observation ``n`` is then
 the same situation seen through modality ``i``, so all its streams are as good positives as
-``k``'s): :func:`~semi_reward.incongruity.false_negative_mask`. Duplicates are equal after quantising to the modality's
-resolution (:mod:`semi_reward.duplicates`: exact for ``uint8`` pixels, 1/4096 of the range for
+``k``'s): :func:`~semi_reward.nets.incongruity.false_negative_mask`. Duplicates are equal after quantising to the modality's
+resolution (:mod:`semi_reward.digest`: exact for ``uint8`` pixels, 1/4096 of the range for
 float streams). Masking only the positive's copies is not enough: silent steps then still scored
 highest. ``negatives="literal"`` keeps the formula as printed. A step's reward thus measures how
 badly its pairing fits among the **distinct** alternatives; a rare event, which has more distinct
@@ -68,7 +68,7 @@ are the observations the agent visits; they differ only by the first and last ob
 each episode.
 
 **Alignment accuracy** (metric ``semi/alignment_accuracy``, and :meth:`SEMI.alignment_accuracy`
-on held-out observations): cross-modal retrieval, :func:`~semi_reward.incongruity.retrieval_accuracy`. For every anchor
+on held-out observations): cross-modal retrieval, :func:`~semi_reward.nets.incongruity.retrieval_accuracy`. For every anchor
 ``o^i_k`` and other modality ``j``, a hit is ``o^j_k`` being more similar to the anchor than every
 true negative (the streams the false-negative rule keeps); chance (``semi/alignment_chance``) is
 the mean of ``1 / (1 + negatives)``, which is ``1/N`` when no stream has a copy.
@@ -79,7 +79,7 @@ observations to nearly the same feature and Eq. 2 collapses to a constant (loss 
 alignment accuracy at chance: measured with random actions on FetchPush-RGBD and MazeChase-AV).
 So the networks of ``image``, ``depth`` and ``audio`` keys see their preprocessed input (scaled
 pixels or depth; the log-magnitude STFT) whitened element-wise by a running mean and variance
-(:class:`~semi_reward.running_stats.RunningWhitening`, clipped to +-5, like RND's observation normalization). The statistics
+(:class:`~semi_reward.nets.running_stats.RunningWhitening`, clipped to +-5, like RND's observation normalization). The statistics
 are updated from every training minibatch (never while scoring) and saved with the model.
 Measured on 3,000 random-action transitions, 41 minibatches of 256: FetchPush-RGBD's alignment
 accuracy went from 1.4% to 19% (chance 0.4%). Sparse game audio stays hard: on MazeChase-AV, where
@@ -93,7 +93,7 @@ non-empty subsets and ``r^a`` is the mean squared distance of its outputs to the
 The outputs are: for ``Discrete`` actions the action **probabilities** (softmax; the variance of
 probabilities is bounded and invariant to logit shifts); for ``Box`` the mean action scaled to
 [-1, 1] by the bounds; ``MultiDiscrete`` concatenated probabilities; ``MultiBinary`` sigmoid
-probabilities (see :class:`semi_reward.utils.ActionCodec`).
+probabilities (see :class:`semi_reward.validation.ActionCodec`).
 
 ``pi_r`` is, by default, the **lagged copy** of a policy network SEMI trains itself: a 4-layer MLP
 (256 units, as the paper's policy) on the fused features of ``O_t`` with random modality dropout
@@ -116,7 +116,7 @@ choice.
 ``r^p + gamma * r^a`` at ``gamma = 1`` the action term vanished and SEMI(PA) equalled SEMI(P). So
 each term is divided by its own running scale first, ``r = r^p / s_p + gamma * r^a / s_a``: the
 standard deviations of the per-observation ``r^p`` and ``r^a`` over the training minibatches
-(:class:`~semi_reward.running_stats.RunningScale`, an exponential moving estimate that follows the model as it trains; 1
+(:class:`~semi_reward.nets.running_stats.RunningScale`, an exponential moving estimate that follows the model as it trains; 1
 before the first round). ``gamma = action_weight`` then weighs the two spreads alike at 1; the
 components in ``score`` stay raw. ``balance_terms=False`` gives the paper's sum of raw terms.
 
@@ -171,10 +171,10 @@ import torch.nn.functional as F
 from gymnasium import spaces
 
 from semi_reward.base import IntrinsicReward
-from semi_reward.duplicates import StreamDigest
-from semi_reward.encoders import MultiModalEncoder, WhitenedEncoder
-from semi_reward.fusion import fuse, random_masks, subset_masks
-from semi_reward.incongruity import (
+from semi_reward.digest import StreamDigest
+from semi_reward.nets.encoders import MultiModalEncoder, WhitenedEncoder
+from semi_reward.nets.fusion import fuse, random_masks, subset_masks
+from semi_reward.nets.incongruity import (
     action_incongruity,
     false_negative_mask,
     pair_mask,
@@ -182,9 +182,9 @@ from semi_reward.incongruity import (
     perceptual_reward,
     retrieval_accuracy,
 )
-from semi_reward.layers import mlp
-from semi_reward.running_stats import RunningScale
-from semi_reward.utils import batch_size_of, require_int, validate_observations
+from semi_reward.nets.layers import mlp
+from semi_reward.nets.running_stats import RunningScale
+from semi_reward.validation import batch_size_of, require_int, validate_observations
 
 __all__ = ["SEMI", "NEGATIVES"]
 
@@ -333,7 +333,7 @@ class SEMI(IntrinsicReward):
 
         The observations are taken in consecutive batches of ``batch_size`` (default the training
         batch size; a shorter last batch is dropped unless it is the only one) and scored by
-        :func:`~semi_reward.incongruity.retrieval_accuracy` (the metric ``semi/alignment_accuracy`` of training).
+        :func:`~semi_reward.nets.incongruity.retrieval_accuracy` (the metric ``semi/alignment_accuracy`` of training).
 
         Returns:
             ``(accuracy, chance)``, both averaged over the batches.

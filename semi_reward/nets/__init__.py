@@ -1,0 +1,1 @@
+"""The rewards' network parts: per-modality encoders, fusion, the incongruity losses, layers and running statistics."""
