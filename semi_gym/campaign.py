@@ -42,7 +42,11 @@ with ``--report-only``. Its figures, per group, env and reward, over the finishe
 * the SEMI alignment accuracy of the last iteration, and SEMI's raw perceptual reward r^p per step
   averaged over training, where the reward has them; with the games' incongruity knob on, also the
   mean r^p on the steps whose sound was swapped against the other steps with a sound event.
-"""
+
+
+Why it is long: a campaign is one command with one state on disk (the grid, the runs' folders,
+their locks and results, the report), read and written by the same few functions; the runs
+themselves are :func:`semi_gym.explore.run_explore`'s."""
 
 from __future__ import annotations
 

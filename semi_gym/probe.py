@@ -47,6 +47,10 @@ alignment accuracy), ``probe.png`` (AUC per comparison and component, mean and t
 ``probe.json`` (both tables). Each (seed, reward) result is also kept in ``parts/``, so a rerun
 skips what is finished.
 
+
+Why it is long: the probe is one command (collection, training exactly as the wrappers do, the
+statistics of every flag, the tables and the figure) whose parts share its data layout
+(:class:`Rollout`); the rewards and envs it probes are the libraries'.
 Example:
     >>> import tempfile
     >>> from semi_gym.probe import main

@@ -259,7 +259,7 @@ def autocast_enabled(config: ExploreConfig) -> bool:
     """``--autocast`` as a bool: ``auto`` is on where the device computes bf16 natively."""
     if config.autocast != "auto":
         return config.autocast == "on"
-    from semi_reward.base import bf16_native, resolve_device
+    from semi_reward.devices import bf16_native, resolve_device
 
     return bf16_native(resolve_device(config.device))
 

@@ -1,64 +1,20 @@
-"""The interface every intrinsic reward implements, and the machinery they share.
+"""The contract every intrinsic reward implements: :class:`IntrinsicReward`.
 
-This module is one class, and its size (about 700 lines, half of them docstrings) is the size of
-the contract every reward shares: validation, storage, the training schedule, the fused path and
-persistence all act on one state (counters, buffer, optimizer, RNGs); splitting the class would
-spread that state over several files. Its helpers live in :mod:`semi_reward.validation` (validation),
-:mod:`semi_reward.buffer` and :mod:`semi_reward.persistence` (files, rebuilding, state checks).
+It owns what does not depend on a reward's maths: the modalities of a ``Dict`` observation space
+(:mod:`semi_reward.modalities`); validating every batch **before** any state changes
+(:mod:`semi_reward.validation`: a bad batch raises a ``ValueError`` naming the key and the fix,
+and nothing learned is lost); a bounded replay buffer (:mod:`semi_reward.buffer`) and the online
+schedule (``learning_starts``, ``train_freq``, ``gradient_steps``, ``batch_size``, counted in
+transitions, so training per env step does not depend on how many envs step together); one Adam
+optimizer with gradient clipping and a non-finite-loss guard; metrics; and, through
+:class:`semi_reward.saved_state.SavedState`, state, options and files. The fused
+``score_and_observe`` of ICM, RND and Disagreement is :mod:`semi_reward.fused`. The schedule's
+semantics and the reasons behind them: docs/rewards.md, "The reward contract".
 
-:class:`IntrinsicReward` owns what does not depend on the reward's maths:
-
-* resolving the modalities of a ``Dict`` observation space (:mod:`semi_reward.modalities`);
-* validating every input batch **before** any state changes (:mod:`semi_reward.validation`), so a bad
-  batch raises a clear ``ValueError`` and nothing learned so far is lost;
-* a bounded replay buffer (:class:`semi_reward.buffer.ReplayBuffer`) and the online training
-  schedule ``learning_starts`` / ``train_freq`` / ``gradient_steps`` / ``batch_size``;
-* one Adam optimizer over the reward's networks, gradient clipping, a non-finite-loss guard (the
-  step is skipped and an error raised before the parameters change);
-* training metrics, ``terms()``, ``state_dict`` / ``save`` / ``load`` (constructor arguments
-  included, so ``IntrinsicReward.load(path)`` rebuilds the right class).
-
-Subclasses set ``name`` and ``component_names``, build their networks into ``self.nets`` (an
-``nn.ModuleDict``) inside ``with self.seeded():``, call ``self.setup_optimizer()``, and implement
-
-* ``_score(obs, actions, next_obs) -> dict[str, Tensor (B,)]`` (tensors on ``self.device``;
-  fields not in ``score_fields`` arrive as ``None``), and
-* ``_loss(batch) -> (loss Tensor, {metric: float})`` where ``batch`` is
-  ``{"obs": {key: Tensor}, "actions": Tensor, "next_obs": {key: Tensor}}`` (fields in
-  ``buffer_fields``).
-
-Optional hooks: ``_combine(components)`` (default: sum, the "total"), ``_after_update()``,
-``_extra_state()`` / ``_load_extra_state(state)``.
-
-Schedule semantics (a documented deviation from the first contract draft, which counted calls):
-``learning_starts`` and ``train_freq`` count **transitions** (rows passed to :meth:`observe`), so
-the amount of training per environment step does not depend on how many envs step together. Each
-time ``train_freq`` more transitions have arrived (once ``learning_starts`` have been seen), the
-reward runs ``gradient_steps`` minibatches of ``batch_size`` distinct transitions; a call that
-brings several ``train_freq`` worth of transitions runs that many rounds.
-
-Where the minibatches come from (``train_on``):
-
-* ``"replay"`` (default): each minibatch is drawn from the whole replay buffer;
-* ``"new"``: each round trains on the transitions that arrived since the previous round, in a
-  shuffled epoch of minibatches (one epoch with the defaults: ``train_freq`` new rows,
-  ``gradient_steps * batch_size == train_freq``), like rllte-core and the authors' on-policy
-  code (Pathak et al. 2017/2019 and Burda et al. 2018 train on each rollout, not on a replay);
-  the buffer still keeps ``buffer_size`` rows for :meth:`update` and saving.
-
-:meth:`score_and_observe` scores a batch and then observes it. With ``train_on="new"``, when the
-round that the batch triggers trains on exactly that batch (e.g. a 1,024-transition rollout with
-the defaults) and the reward implements ``_loss_and_score``, it takes every transition's reward
-from the training forward pass of the minibatch that holds it, computed before that minibatch's
-gradient step: no separate scoring pass. Each reward is then that of a model not yet trained on
-the transition, as with :meth:`score` first, but the model has taken the gradient steps of the
-earlier minibatches of the same rollout (rllte scores the whole rollout before its epoch).
-Otherwise it is exactly :meth:`score` then :meth:`observe`.
-
-Devices and threads: ``device="cpu"`` by default, ``"cuda"`` (error if unavailable) or ``"auto"``.
-Nothing here changes torch's global thread count at import or construction; pass
-``num_threads=`` to set it explicitly (``torch.set_num_threads`` is process-global). On a 2-core
-machine with envs in other processes, ``num_threads=1`` avoids oversubscription.
+A new reward sets ``name`` and ``component_names``, builds its networks into ``self.nets`` inside
+``with self.seeded():``, calls ``self.setup_optimizer()``, and implements two hooks:
+``_score(obs, actions, next_obs) -> {component: Tensor (B,)}`` and
+``_loss(batch) -> (loss, {metric: float})``.
 
 Example:
     >>> import numpy as np, torch
@@ -89,8 +45,6 @@ from __future__ import annotations
 import abc
 import contextlib
 import copy
-import inspect
-import os
 from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
@@ -101,18 +55,9 @@ from torch import nn
 
 from semi_reward.action_codec import ActionCodec
 from semi_reward.buffer import ReplayBuffer
-from semi_reward.feature_cache import FeatureCache
+from semi_reward.devices import bf16_native, resolve_device
 from semi_reward.modalities import resolve_modalities
-from semi_reward.persistence import (
-    RUNTIME_OPTIONS,
-    check_reward_state,
-    check_saved_spaces,
-    plain_value,
-    read_file,
-    rebuild_reward,
-    saved_hyperparameters,
-    write_file,
-)
+from semi_reward.saved_state import SavedState
 from semi_reward.validation import (
     batch_size_of,
     require_int,
@@ -121,38 +66,11 @@ from semi_reward.validation import (
     validate_observations,
 )
 
-__all__ = ["IntrinsicReward", "resolve_device", "bf16_native", "TRAIN_ON"]
+__all__ = ["IntrinsicReward", "TRAIN_ON"]
 
-_FORMAT = 1
 TRAIN_ON: tuple[str, ...] = ("replay", "new")
 
-
-def resolve_device(device: str | torch.device) -> torch.device:
-    """``"cpu"``, ``"cuda"``, ``"cuda:1"``, or ``"auto"`` (cuda when available) -> ``torch.device``."""
-    if isinstance(device, str) and device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    dev = torch.device(device)
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(
-            f"device={device!r} was asked for but torch sees no CUDA device. Fix: use device='cpu' "
-            "(or 'auto' to take a GPU only when there is one)."
-        )
-    return dev
-
-
-
-
-def bf16_native(device: torch.device) -> bool:
-    """Whether ``device`` computes in bfloat16 natively: a CPU with AVX512-BF16 or AMX, a CUDA GPU
-    that reports bf16 support. Elsewhere torch emulates bf16, slower than fp32."""
-    if device.type == "cuda":
-        return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
-    if device.type == "cpu":
-        return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
-    return False
-
-
-class IntrinsicReward(abc.ABC):
+class IntrinsicReward(SavedState, abc.ABC):
     """Abstract intrinsic reward over ``Dict`` observations that learns online.
 
     Args:
@@ -164,7 +82,7 @@ class IntrinsicReward(abc.ABC):
         buffer_size: replay buffer capacity in transitions.
         batch_size: minibatch size of one gradient step (distinct transitions).
         learning_starts: transitions to collect before the first training round.
-        train_freq: train once every this many transitions (not calls; see the module docstring).
+        train_freq: train once every this many transitions (not calls).
         gradient_steps: minibatches per training round.
         learning_rate: Adam learning rate.
         weight_decay: Adam weight decay.
@@ -174,7 +92,7 @@ class IntrinsicReward(abc.ABC):
             without touching torch's or numpy's global RNGs.
         num_threads: when given, ``torch.set_num_threads(num_threads)`` (process-global).
         train_on: ``"replay"`` (minibatches from the whole buffer) or ``"new"`` (an epoch over the
-            transitions stored since the previous round); see the module docstring.
+            transitions stored since the previous round).
         autocast: run the modality encoders (the convolutions and their heads, in scoring and in
             training) under ``torch.autocast`` in bfloat16, their features handed on in fp32:
             the input whitening before them, the losses, heads and reductions after them, the
@@ -191,7 +109,7 @@ class IntrinsicReward(abc.ABC):
     #: fewest modalities the reward accepts.
     min_modalities: int = 2
     #: constructor kwargs that are not saved (e.g. callables); set them again after ``load``.
-    unsaved_kwargs: tuple[str, ...] = ()
+    unsaved_kwargs: tuple[str, ...] = ()  # (read by SavedState.state_dict)
 
     def __new__(cls, *args: Any, **kwargs: Any):
         obj = super().__new__(cls)
@@ -404,54 +322,10 @@ class IntrinsicReward(abc.ABC):
 
     def _score_and_observe_validated(self, o, a, n, exact: bool = False,
                                      ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
-        """:meth:`score_and_observe` after validation."""
-        b = batch_size_of(n if n is not None else o)
-        if not self._fuses(b, exact):
-            scores = self._score_validated(o, a, n)
-            return scores, self._observe_validated(o, a, n)
-        return self._fused_score_and_observe(o, a, n, b)
-
-    def _fuses(self, b: int, exact: bool = False) -> bool:
-        """Whether the round that ``b`` new rows trigger trains on exactly those rows, in one epoch
-        (``exact``: in one minibatch, and the fused scores are :meth:`score`'s)."""
-        if self.train_on != "new" or type(self)._loss_and_score is IntrinsicReward._loss_and_score:
-            return False
-        if self._untrained or self._since_train or b > self.buffer.capacity or self.gradient_steps == 0:
-            return False
-        if self.num_observed + b < self.learning_starts or b % self.train_freq:
-            return False
-        steps = self.gradient_steps * (b // self.train_freq)
-        if exact and not (steps == 1 and self._fused_scores_exact()):
-            return False
-        return steps * self.batch_size >= b
-
-    def _fused_scores_exact(self) -> bool:
-        """Whether a fused round of one minibatch gives :meth:`score`'s rewards and :meth:`observe`'s
-        training (a reward that implements :meth:`_loss_and_score` says so; default ``False``)."""
-        return False
-
-    def _fused_score_and_observe(self, o, a, n, b: int):
-        self._store(o, a, n, b)
-        rounds = self._since_train // self.train_freq
-        self._since_train -= rounds * self.train_freq
-        rows = self._round_rows()  # exactly this batch's rows (_fuses: nothing else was untrained)
-        context = self._fused_context(*self._to_device(o, a, n))
-        collected: dict[str, np.ndarray] = {}
-        seen = np.zeros(b, dtype=bool)
-
-        def take(positions: np.ndarray, comps: Mapping[str, torch.Tensor]) -> None:
-            new = ~seen[positions]
-            if not new.any():
-                return
-            scores = self._to_numpy_scores({k: v.detach() for k, v in comps.items()})
-            for k, v in scores.items():
-                collected.setdefault(k, np.zeros(b, np.float32))[positions[new]] = v[new]
-            seen[positions[new]] = True
-
-        metrics = self._train(self.gradient_steps * rounds, rows, context=context, on_scores=take)
-        if not seen.all():  # cannot happen with _fuses' epoch condition; kept as a guard
-            raise RuntimeError("score_and_observe left transitions unscored; please report this")
-        return collected, metrics
+        """:meth:`score_and_observe` after validation: score, then observe (a reward with a fused
+        path overrides it: :class:`semi_reward.fused.FusedRound`)."""
+        scores = self._score_validated(o, a, n)
+        return scores, self._observe_validated(o, a, n)
 
     def observe(self, obs, actions, next_obs) -> dict[str, float] | None:
         """Store ``B`` valid transitions and train when due; returns metrics if it trained.
@@ -545,19 +419,18 @@ class IntrinsicReward(abc.ABC):
             )
         return self._train(steps, self._round_rows() if self.train_on == "new" else None)
 
-    def _train(self, steps: int, rows: np.ndarray | None, context: Any = None, on_scores=None) -> dict[str, float]:
+    def _train(self, steps: int, rows: np.ndarray | None, context: Any = None, loss_fn=None) -> dict[str, float]:
         """``steps`` gradient steps on minibatches from the buffer (``rows``: an epoch over them).
 
         Gradients are switched on here: torchrl's collectors and skrl's trainers step envs under
         ``torch.no_grad()`` or ``torch.inference_mode()``, and the reward trains inside ``env.step``.
         """
         with torch.inference_mode(False), torch.enable_grad():
-            return self._train_steps(steps, rows, context, on_scores)
+            return self._train_steps(steps, rows, context, loss_fn)
 
-    def _train_steps(self, steps: int, rows: np.ndarray | None, context: Any, on_scores) -> dict[str, float]:
+    def _train_steps(self, steps: int, rows: np.ndarray | None, context: Any, loss_fn) -> dict[str, float]:
         if rows is not None:
             batches = self._epoch_batches(rows, steps, context)
-            position = {int(r): i for i, r in enumerate(rows)}
             self._untrained = 0
         sums: dict[str, float] = {}
         self.nets.train()
@@ -566,12 +439,7 @@ class IntrinsicReward(abc.ABC):
             batch = self.buffer.get(idx)
             tb = {f: (to_tensor_dict(v, self.device) if isinstance(v, dict) else torch.as_tensor(v, device=self.device))
                   for f, v in batch.items()}
-            if on_scores is None:
-                loss, metrics = self._loss(tb)
-            else:
-                pos = np.fromiter((position[int(r)] for r in idx), dtype=np.int64, count=len(idx))
-                loss, metrics, comps = self._loss_and_score(tb, pos, context)
-                on_scores(pos, comps)
+            loss, metrics = self._loss(tb) if loss_fn is None else loss_fn(tb, idx)
             if not torch.isfinite(loss):
                 raise FloatingPointError(
                     f"{type(self).__name__} loss became {loss.item()}; the step was skipped and the "
@@ -605,180 +473,6 @@ class IntrinsicReward(abc.ABC):
         """The weighted parts of this reward: ``[(name, weight, reward)]``; one part here."""
         return [(self.name, 1.0, self)]
 
-    # ----------------------------------------------------------------- persistence
-    def state_dict(self, include_buffer: bool = False) -> dict:
-        """Everything needed to rebuild this reward: constructor args, nets, optimizer, counters, RNGs.
-
-        ``include_buffer=True`` also stores the replay buffer's rows (large for image envs).
-        """
-        args, kwargs = self._init_args
-        kwargs = {k: v for k, v in kwargs.items() if k not in self.unsaved_kwargs}
-        kwargs["device"] = str(kwargs.get("device", "cpu"))
-        return {
-            "format": _FORMAT,
-            "class": f"{type(self).__module__}:{type(self).__qualname__}",
-            "init_args": args,
-            "init_kwargs": kwargs,
-            "hyperparameters": self.hyperparameters(),
-            "modality_spaces": self.modality_spaces(),
-            "nets": {k: v.detach().cpu().clone() for k, v in self.nets.state_dict().items()},
-            "optimizer": None if self.optimizer is None else self.optimizer.state_dict(),
-            "counters": {"num_observed": self.num_observed, "num_updates": self.num_updates,
-                         "since_train": self._since_train, "untrained": self._untrained},
-            "metrics": dict(self._metrics),
-            "generator": self.generator.get_state(),
-            "buffer": self.buffer.state_dict(include_data=include_buffer),
-            "extra": self._extra_state(),
-            "feature_cache": self._feature_cache().state_dict() if include_buffer and self._feature_cache() else None,
-        }
-
-    def hyperparameters(self) -> dict[str, Any]:
-        """Every constructor option with a plain value (number, string, bool, ``None``, tuples or lists
-        of these) as this reward received it: passed, or the default of its class at the time.
-
-        Saved with the state, so a file keeps the options it was trained with when a default
-        changes later (:meth:`load` rebuilds with them, :meth:`check_state_dict` refuses a reward
-        built otherwise).
-        """
-        passed = self._init_args[1]
-        out: dict[str, Any] = {}
-        for klass in type(self).__mro__:
-            init = klass.__dict__.get("__init__")
-            if init is None or klass is object:
-                continue
-            for name, p in inspect.signature(init).parameters.items():
-                if name in out or name == "self" or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
-                    continue
-                # the value in use (a subclass may set a base option's default itself), else as given
-                value = getattr(self, name, passed.get(name, p.default))
-                if not plain_value(value):
-                    value = passed.get(name, p.default)
-                if value is not inspect.Parameter.empty and plain_value(value):
-                    out[name] = value
-        return out
-
-    def _feature_cache(self) -> FeatureCache | None:
-        cache = getattr(self, "cache", None)
-        return cache if isinstance(cache, FeatureCache) else None
-
-    def modality_spaces(self) -> dict[str, spaces.Space]:
-        """``{key: space}`` of the observation keys the reward reads (saved, and checked on load)."""
-        return {k: self.observation_space.spaces[k] for k in self.modality_keys}
-
-    def check_state_dict(self, state: Any, what: str = "the state") -> None:
-        """Raise a clear error, changing nothing, when ``state`` cannot be loaded into this reward.
-
-        Checks that ``state`` is a reward state (not a wrapper's), of this reward's class, format,
-        observation space (the modality keys' spaces) and network shapes.
-        """
-        check_reward_state(state, what)
-        mine = f"{type(self).__module__}:{type(self).__qualname__}"
-        if state["class"] != mine:
-            raise ValueError(
-                f"{what} holds a {state['class']}, this reward is a {mine}. Fix: load it with "
-                "semi_reward.IntrinsicReward.load(path), which rebuilds the saved class."
-            )
-        if state.get("format") != _FORMAT:
-            raise ValueError(
-                f"unknown reward state format {state.get('format')!r} (this version reads format {_FORMAT}). "
-                "Fix: load a file written by IntrinsicReward.save / state_dict() of this semi_reward version."
-            )
-        check_saved_spaces(state.get("modality_spaces"), self.modality_spaces(), what)
-        mine = self.hyperparameters()
-        differ = {k: (v, mine[k]) for k, v in saved_hyperparameters(state).items()
-                  if k in mine and k not in RUNTIME_OPTIONS and v != mine[k]}
-        if differ:
-            listed = ", ".join(f"{k}={saved!r} (here {have!r})" for k, (saved, have) in sorted(differ.items()))
-            passing = ", ".join(f"{k}={saved!r}" for k, (saved, _) in sorted(differ.items()))
-            raise ValueError(
-                f"{what} was trained with {listed}. Fix: build the reward with {passing}, or rebuild it "
-                "from the file with IntrinsicReward.load(path)."
-            )
-        capacity = (state.get("buffer") or {}).get("capacity", self.buffer.capacity)
-        if int(capacity) != self.buffer.capacity:
-            raise ValueError(
-                f"{what} was saved with buffer_size={capacity}, this reward has {self.buffer.capacity}. Fix: "
-                f"build the reward with buffer_size={capacity}, or rebuild it with IntrinsicReward.load(path)."
-            )
-        have = self.nets.state_dict()
-        saved = state.get("nets")
-        if not isinstance(saved, Mapping):
-            raise ValueError(f"{what} has no network weights ('nets'). Fix: pass a state from state_dict().")
-        missing, unexpected = sorted(set(have) - set(saved)), sorted(set(saved) - set(have))
-        wrong = [f"{k}: saved {tuple(saved[k].shape)}, here {tuple(v.shape)}" for k, v in have.items()
-                 if k in saved and tuple(getattr(saved[k], "shape", ())) != tuple(v.shape)]
-        if missing or unexpected or wrong:
-            details = "; ".join(filter(None, [
-                f"missing {missing[:4]}" if missing else "", f"unexpected {unexpected[:4]}" if unexpected else "",
-                f"shape mismatch {wrong[:4]}" if wrong else ""]))
-            raise ValueError(
-                f"{what} was saved by a {type(self).__name__} built with other options ({details}). Fix: build "
-                "the reward with the options it was saved with, or rebuild it with IntrinsicReward.load(path)."
-            )
-
-    def load_state_dict(self, state: Mapping) -> None:
-        """Restore :meth:`state_dict` into this (identically constructed) reward.
-
-        The state is checked first (:meth:`check_state_dict`): a mismatch raises and changes nothing.
-        """
-        self.check_state_dict(state)
-        self.nets.load_state_dict(state["nets"])
-        if self.optimizer is not None and state.get("optimizer") is not None:
-            self.optimizer.load_state_dict(state["optimizer"])
-        c = state["counters"]
-        self.num_observed, self.num_updates, self._since_train = (
-            int(c["num_observed"]), int(c["num_updates"]), int(c["since_train"]))
-        self._metrics = dict(state.get("metrics", {}))
-        self.generator.set_state(state["generator"])
-        self.buffer.load_state_dict(state["buffer"])
-        self._untrained = min(int(c.get("untrained", 0)), len(self.buffer))
-        self._load_extra_state(state.get("extra", {}))
-        if state.get("feature_cache") is not None and self._feature_cache() is not None:
-            self._feature_cache().load_state_dict(state["feature_cache"])  # type: ignore[union-attr]
-        self.nets.eval()
-
-    def save(self, path: str | os.PathLike, include_buffer: bool = False) -> None:
-        """Write :meth:`state_dict` to one file, tagged ``"reward"`` with a checksum
-        (:mod:`semi_reward.persistence`)."""
-        write_file(path, "reward", self.state_dict(include_buffer=include_buffer))
-
-    def load_file(self, path: str | os.PathLike) -> None:
-        """Load a file :meth:`save` wrote into this (identically built) reward.
-
-        Refuses, changing nothing, a damaged file, a wrapper's file, a file of another reward
-        class or options, or one saved for another observation space.
-        """
-        state = read_file(path, "reward", f"{type(self).__name__}.load_file")
-        self.check_state_dict(state, what=repr(os.fspath(path)))
-        self.load_state_dict(state)
-
-    @classmethod
-    def load(cls, path: str | os.PathLike, device: str | torch.device | None = None, *,
-             observation_space: spaces.Dict | None = None) -> IntrinsicReward:
-        """Rebuild a saved reward (its own class) from ``path``; ``device`` overrides the saved one.
-
-        Args:
-            path: a file written by :meth:`save` (not a wrapper's ``save``: load that with
-                ``wrapper.load(path)``).
-            device: where to put the rebuilt reward (default: the saved device).
-            observation_space: when given, the env's observation space: a file saved for other
-                observations is refused.
-
-        The file is unpickled (it holds the Gymnasium spaces): load only files you trust.
-        """
-        what = repr(os.fspath(path))
-        state = read_file(path, "reward", f"{cls.__name__}.load")
-        check_reward_state(state, what)
-        if observation_space is not None:
-            keys = state.get("modality_spaces")
-            if isinstance(keys, Mapping):
-                have = {k: observation_space.spaces.get(k) for k in keys} if isinstance(observation_space, spaces.Dict) else {}
-                check_saved_spaces(keys, have, what)
-        obj = rebuild_reward(state, cls, device, what=what)
-        obj.check_state_dict(state, what)
-        obj.load_state_dict(state)
-        return obj
-
     # ----------------------------------------------------------------- subclass hooks
     @abc.abstractmethod
     def _score(self, obs, actions, next_obs) -> dict[str, torch.Tensor]:
@@ -787,20 +481,6 @@ class IntrinsicReward(abc.ABC):
     @abc.abstractmethod
     def _loss(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
         """Training loss of one minibatch, and metrics to log."""
-
-    def _loss_and_score(self, batch: Mapping[str, Any], positions: np.ndarray, context: Any
-                        ) -> tuple[torch.Tensor, dict[str, float], dict[str, torch.Tensor]]:
-        """Optional: ``_loss`` plus the minibatch's reward components from the same forward pass.
-
-        ``positions`` are the minibatch rows' places in the :meth:`score_and_observe` batch and
-        ``context`` is what :meth:`_fused_context` returned for that batch. Implementing it lets
-        ``train_on="new"`` rewards skip the separate scoring pass.
-        """
-        raise NotImplementedError
-
-    def _fused_context(self, obs, actions, next_obs) -> Any:
-        """Optional: per-batch values (e.g. frozen features) for :meth:`_loss_and_score`."""
-        return None
 
     def _epoch_batches(self, rows: np.ndarray, steps: int, context: Any) -> list[np.ndarray]:
         """Minibatch indices of a ``train_on="new"`` round over ``rows`` (``context``: of a fused call)."""
@@ -815,12 +495,6 @@ class IntrinsicReward(abc.ABC):
 
     def _after_update(self) -> None:  # noqa: B027
         """Called after every training round."""
-
-    def _extra_state(self) -> dict:
-        return {}
-
-    def _load_extra_state(self, state: Mapping) -> None:  # noqa: B027
-        pass
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(modalities={self.modalities}, device={self.device})"

@@ -235,3 +235,34 @@ def test_the_rules_catch_each_kind_of_forbidden_import(tmp_path):
         "the libraries never import semi_gym or benchmarks": ["semi_envs/play.py:1 imports semi_gym.explore"],
         "no module imports its own top-level package": ["semi_reward/wrappers/common.py:1 imports semi_reward"],
     }
+
+
+def test_no_library_module_is_long_without_saying_why():
+    """A module over 500 lines states in its opening docstring why it is one module ("Why it is long:")."""
+    long_ones = {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            text = path.read_text()
+            if len(text.splitlines()) > 500:
+                long_ones[path.relative_to(ROOT).as_posix()] = "Why it is long:" in (ast.get_docstring(ast.parse(text)) or "")
+    assert long_ones, "the tree has long modules, each saying why (the check reads them)"
+    assert all(long_ones.values()), f"over 500 lines without a reason: {[p for p, ok in long_ones.items() if not ok]}"
+
+
+def test_the_reward_contract_is_small():
+    """IntrinsicReward's public methods and the two hooks a new reward implements: at most 60 lines of
+    signatures and one-line docstrings."""
+    tree = ast.parse((ROOT / "semi_reward" / "base.py").read_text())
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "IntrinsicReward")
+    tree_saved = ast.parse((ROOT / "semi_reward" / "saved_state.py").read_text())
+    saved = next(n for n in tree_saved.body if isinstance(n, ast.ClassDef) and n.name == "SavedState")
+    surface = []
+    for node in [*cls.body, *saved.body]:
+        if isinstance(node, ast.FunctionDef) and (not node.name.startswith("_") or node.name in ("_score", "_loss")):
+            returns = f" -> {ast.unparse(node.returns)}" if node.returns else ""
+            doc = (ast.get_docstring(node) or "").split("\n")[0]
+            assert doc, f"{node.name} has no docstring"
+            surface.append((node.name, f"def {node.name}({ast.unparse(node.args)}){returns}:", doc))
+    names = {name for name, _, _ in surface}
+    assert {"score", "observe", "score_and_observe", "update", "save", "load", "_score", "_loss"} <= names
+    assert 2 * len(surface) <= 60, [name for name, _, _ in surface]

@@ -1,7 +1,7 @@
 """The game base class of the arcade engine: state, reset, step, audio mixing and rendering.
 
-(About 500 lines: the one class every game subclasses, with its option checks; what it calls is in
-:mod:`semi_envs.arcade.kernels`, :mod:`semi_envs.arcade.audio` and :mod:`semi_envs.arcade.streams`.)
+Why it is long: it is the one class every game subclasses, with its option checks; what it calls
+is in :mod:`semi_envs.arcade.kernels`, :mod:`semi_envs.arcade.audio` and :mod:`semi_envs.arcade.streams`.
 See :mod:`semi_envs.arcade.engine` for the engine's behaviour and ``docs/writing-a-game.md`` for
 how to write a game.
 """

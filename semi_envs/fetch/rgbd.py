@@ -6,6 +6,13 @@ signal (``info["interaction"]``, the paper's interaction-rate metric), and an op
 rotation action (the paper's robot "controls the gripper Cartesian movement, gripper rotation as
 well as gripper open or close").
 
+
+Why it is long: the env is one class whose docstring holds the reference tables a user reads
+(spaces, actions, rewards, info, options), and whose step reads the touch sensors and the sound
+after every substep; the camera, the renderer, the tasks and the sound are modules of their own
+(:mod:`semi_envs.fetch.view`, :mod:`~semi_envs.fetch.renderer`, :mod:`~semi_envs.fetch.tasks`,
+:mod:`~semi_envs.fetch.sound`).
+
 Example:
     >>> import gymnasium as gym
     >>> import semi_envs

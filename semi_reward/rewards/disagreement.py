@@ -62,6 +62,7 @@ from torch import nn
 
 from semi_reward.base import IntrinsicReward
 from semi_reward.feature_cache import FeatureCache
+from semi_reward.fused import FusedRound
 from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.nets.layers import EnsembleMLP
 from semi_reward.validation import require_int
@@ -113,7 +114,7 @@ class ActionConditionedEnsemble(nn.Module):
         return x
 
 
-class Disagreement(IntrinsicReward):
+class Disagreement(FusedRound, IntrinsicReward):
     """Self-supervised exploration via disagreement (Pathak et al. 2019).
 
     Args:

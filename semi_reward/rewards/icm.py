@@ -81,6 +81,7 @@ from gymnasium import spaces
 from semi_reward.base import IntrinsicReward
 from semi_reward.buffer import ReplayBuffer
 from semi_reward.feature_cache import FeatureCache
+from semi_reward.fused import FusedRound
 from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.nets.layers import mlp
 from semi_reward.validation import require_int
@@ -130,7 +131,7 @@ class SegmentReplayBuffer(ReplayBuffer):
         return (starts[:, None] + np.arange(seg)[None, :]).reshape(-1)[:batch_size]
 
 
-class ICM(IntrinsicReward):
+class ICM(FusedRound, IntrinsicReward):
     """Intrinsic Curiosity Module (Pathak et al. 2017); ``random_features=True``: Burda et al. 2018.
 
     Args:

@@ -65,6 +65,7 @@ from gymnasium import spaces
 from torch import nn
 
 from semi_reward.base import IntrinsicReward
+from semi_reward.fused import FusedRound
 from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.nets.layers import mlp
 from semi_reward.nets.running_stats import ModalityNormalizer
@@ -73,7 +74,7 @@ from semi_reward.validation import require_int
 __all__ = ["RND"]
 
 
-class RND(IntrinsicReward):
+class RND(FusedRound, IntrinsicReward):
     """Random Network Distillation (Burda et al. 2018) with per-modality observation normalization.
 
     Args:

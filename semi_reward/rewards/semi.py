@@ -120,26 +120,12 @@ standard deviations of the per-observation ``r^p`` and ``r^a`` over the training
 before the first round). ``gamma = action_weight`` then weighs the two spreads alike at 1; the
 components in ``score`` stay raw. ``balance_terms=False`` gives the paper's sum of raw terms.
 
-**Defaults** (the paper gives none: its supplementary material is not public): ``temperature=0.05``
-(a sharper contrast than SimCLR's 0.1: measured with the reward probe on FetchPush-RGBD's default
-view, 3 seeds, the AUC of r^p on "block moved" rose from 0.57 to 0.63 and on "after touch" from
-0.55 to 0.60, while 24 of the audio-visual games' 28 probe figures stayed within one seed std and
-the other 4 moved by at most 0.03; 0.01-0.03 did as well on Fetch, 0.3 inverted the ranking),
-``feature_dim=128``, Adam ``learning_rate=1e-3`` (the peers' default),
-``buffer_size=10_000``, ``batch_size=256``, ``train_freq=256`` transitions with
-``gradient_steps=4`` minibatches a round (a replay ratio of 4), ``learning_starts=256``,
-``sync_every=1024``, ``action_weight=1.0`` (the paper's gamma; not the discount).
-
-*Training schedule.* The paper trains its alignment predictor inside the PPO loop, i.e. several
-epochs over every rollout. One minibatch per 256 new transitions (replay ratio 1, the base
-class's default) left the encoders near chance on most games: measured with the reward probe
-(``semi-probe``, 10k random steps, FormationShooter with ``incongruity=0.2`` and one sound design
-per env seed, ``benchmarks/RESULTS.md``): held-out alignment
-2x chance at 1 minibatch a round, 24x at 2, 28x at 4, 35x at 8; AUC of incongruent vs congruent
-event steps 0.73 (no learning: only the rarity of sounds), 0.56, 0.67, 0.73. Four minibatches a
-round trains the encoders at about half the cost of eight; it makes SB3 PPO with SEMI 1.84x as
-slow as PPO alone with SB3's own epochs (``benchmarks/bench_wrapper_overhead.py``): lower
-``gradient_steps`` to trade learning for speed.
+**Defaults** (the paper gives none): ``temperature=0.05``, ``feature_dim=128``, Adam
+``learning_rate=1e-3``, ``buffer_size=10_000``, ``batch_size=256``, ``train_freq=256`` transitions
+with ``gradient_steps=4`` minibatches a round (a replay ratio of 4: the paper trains its predictor
+inside the PPO loop, several epochs a rollout), ``learning_starts=256``, ``sync_every=1024``,
+``action_weight=1.0`` (the paper's gamma; not the discount). Why these, with the probe's figures:
+docs/rewards.md.
 
 Example:
     >>> import numpy as np

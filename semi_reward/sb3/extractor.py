@@ -70,7 +70,7 @@ class MultiModalExtractor(BaseFeaturesExtractor):
         autocast: run the modality encoders in bfloat16 (``torch.autocast``; features and
             everything after them in fp32), as :class:`semi_reward.IntrinsicReward`'s option.
             Worth it only where the device computes bf16 natively
-            (:func:`semi_reward.base.bf16_native`).
+            (:func:`semi_reward.devices.bf16_native`).
 
     Example:
         >>> import numpy as np, torch

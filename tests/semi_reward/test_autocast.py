@@ -10,7 +10,7 @@ import torch
 from _semi_reward_envs import GridAV
 
 from semi_reward import make_reward
-from semi_reward.base import bf16_native
+from semi_reward.devices import bf16_native
 from semi_reward.nets.encoders import MultiModalEncoder
 
 MODALITIES = {"image": "image", "audio": "audio", "state": "vector"}

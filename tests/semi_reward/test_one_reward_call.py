@@ -19,6 +19,7 @@ from semi_reward import (
     VectorIntrinsicRewardWrapper,
     make_reward,
 )
+from semi_reward.fused import FusedRound
 
 SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm"]
 N_ENVS = 4
@@ -57,6 +58,8 @@ def test_wrapper_step_equals_score_then_observe(spec, schedule):
     reward, twin = build(spec, schedule), build(spec, schedule)
     fused = []
     for _, _, term in reward.terms():
+        if not isinstance(term, FusedRound):  # SEMI: always score then observe
+            continue
         real = term._fused_score_and_observe
         term._fused_score_and_observe = lambda *a, _real=real: (fused.append(1), _real(*a))[1]
     # episodes of 7 steps: NEXT_STEP fake transitions every 8th step of each env
