@@ -15,6 +15,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
+from semi_envs.options import image_size as parse_image_size
+
 __all__ = ["ALE_FRAME_RATE", "ALE_SAMPLES_PER_FRAME", "ALE_SAMPLE_RATE", "AtariAVEnv"]
 
 #: Audio samples the ALE produces per emulated frame (``ALEInterface.getAudioSize()``).
@@ -239,20 +241,8 @@ class AtariAVEnv(gym.Env, EzPickle):
         self.action_space = spaces.Discrete(len(self._action_set))
         native_h, native_w = self.ale.getScreenDims()
         self._native_hw = (int(native_h), int(native_w))
-        if image_size is None:
-            out_hw = self._native_hw
-        elif isinstance(image_size, (int, np.integer)) and not isinstance(image_size, bool):
-            out_hw = (int(image_size), int(image_size))
-        elif isinstance(image_size, (tuple, list)) and len(image_size) == 2:
-            out_hw = (int(image_size[0]), int(image_size[1]))
-        else:
-            raise ValueError(
-                f"image_size must be an int, a (height, width) pair or None, got {image_size!r}"
-            )
-        if min(out_hw) < 8 or max(out_hw) > 1024:
-            raise ValueError(
-                f"image_size {out_hw} cannot be drawn: use sides between 8 and 1024 pixels"
-            )
+        out_hw = self._native_hw if image_size is None else parse_image_size(
+            image_size, low=8, high=1024, hint="Or image_size=None for the native screen.")
         self._out_hw = out_hw
         self._resize = (
             _area_weights(self._native_hw[0], out_hw[0]),

@@ -89,7 +89,7 @@ Example:
 from __future__ import annotations
 
 from semi_envs.arcade.envs import SOUND_DESIGNS, ArcadeEnv, ArcadeVectorEnv
-from semi_envs.arcade.game import DEFAULT_SAMPLE_RATE, STEP_SECONDS, ArcadeGame, resolve_image_size
+from semi_envs.arcade.game import DEFAULT_SAMPLE_RATE, STEP_SECONDS, ArcadeGame
 
 __all__ = [
     "DEFAULT_SAMPLE_RATE",
@@ -98,5 +98,4 @@ __all__ = [
     "ArcadeEnv",
     "ArcadeGame",
     "ArcadeVectorEnv",
-    "resolve_image_size",
 ]

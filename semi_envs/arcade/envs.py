@@ -18,7 +18,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from semi_envs.arcade.game import DEFAULT_SAMPLE_RATE, STEP_SECONDS, ArcadeGame, resolve_image_size
+from semi_envs.arcade.game import DEFAULT_SAMPLE_RATE, STEP_SECONDS, ArcadeGame
 
 __all__ = ["SOUND_DESIGNS", "ArcadeEnv", "ArcadeVectorEnv"]
 
@@ -98,7 +98,6 @@ class ArcadeEnv(gym.Env):
     Args:
         render_mode: ``None`` or ``"rgb_array"`` (the frame upscaled 4x from the native canvas).
         image_size: image size, int or ``(H, W)`` (default 64).
-        size: deprecated alias of ``image_size`` (warns; removed in a future release).
         audio_history: ``None`` (audio ``(L,)``) or ``K >= 1`` (audio ``(K, L)``).
         sample_rate: audio samples per second (default 16,000; the window is 64 ms).
         fixed_level: draw the same level, palette and sounds at every reset.
@@ -135,8 +134,7 @@ class ArcadeEnv(gym.Env):
         self,
         render_mode: str | None = None,
         *,
-        image_size: int | tuple[int, int] | None = None,
-        size: int | tuple[int, int] | None = None,
+        image_size: int | tuple[int, int] = 64,
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
@@ -152,7 +150,7 @@ class ArcadeEnv(gym.Env):
         _check_level_args(fixed_level, level_seed, sound_design, sound_seed)
         self.game = self.game_class(
             1,
-            image_size=resolve_image_size(image_size, size, type(self).__name__),
+            image_size=image_size,
             audio_history=audio_history,
             sample_rate=sample_rate,
             incongruity=incongruity,
@@ -279,8 +277,7 @@ class ArcadeVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
         *,
-        image_size: int | tuple[int, int] | None = None,
-        size: int | tuple[int, int] | None = None,
+        image_size: int | tuple[int, int] = 64,
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         fixed_level: bool = False,
@@ -302,7 +299,7 @@ class ArcadeVectorEnv(VectorEnv):
         _check_level_args(fixed_level, level_seed, sound_design, sound_seed)
         self.game = self.game_class(
             num_envs,
-            image_size=resolve_image_size(image_size, size, type(self).__name__),
+            image_size=image_size,
             audio_history=audio_history,
             sample_rate=sample_rate,
             max_steps=max_episode_steps,

@@ -8,7 +8,6 @@ how to write a game.
 
 from __future__ import annotations
 
-import warnings
 from collections import namedtuple
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -21,15 +20,16 @@ from semi_envs.arcade.audio import SoundRange, mix_step, skip_sound, synthesize
 from semi_envs.arcade.kernels import Engine
 from semi_envs.arcade.raster import nearest_index, pack_rgb, random_palette
 from semi_envs.arcade.streams import GAMMA, mix64_int, units
+from semi_envs.options import image_size as parse_image_size
 
-__all__ = ["DEFAULT_SAMPLE_RATE", "STEP_SECONDS", "ArcadeGame", "resolve_image_size"]
+__all__ = ["DEFAULT_SAMPLE_RATE", "STEP_SECONDS", "ArcadeGame"]
 
 STEP_SECONDS = 0.064
 DEFAULT_SAMPLE_RATE = 16000
 _MAX_SIZE = 1024
 _MAX_ACTIONS = 64
 _ENGINE_OPTIONS = (
-    "image_size", "size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
+    "image_size", "audio_history", "sample_rate", "fixed_level", "level_seed", "render_mode",
     "sound_design", "sound_seed", "incongruity", "sound_dropout",
 )
 _ITAG = 0x494E434F4E475255  # mixed into an env's stream key for the incongruity numbers
@@ -45,50 +45,6 @@ def _check_rate(name: str, value: Any) -> float:
     if not 0.0 <= v <= 1.0:  # NaN fails this too
         raise ValueError(f"{name}={value!r} must be in [0, 1] (a probability per event sound), e.g. {name}=0.2")
     return v
-
-
-def resolve_image_size(image_size: Any, size: Any, owner: str) -> Any:
-    """The image size from ``image_size`` and the deprecated alias ``size`` (which warns).
-
-    ``size`` was the arcade games' name of the option the Fetch and ALE envs call ``image_size``;
-    it is still accepted for a release, with a ``FutureWarning``.
-    """
-    if size is None:
-        return 64 if image_size is None else image_size
-    if image_size is not None:
-        raise TypeError(
-            f"{owner} got both image_size={image_size!r} and its deprecated alias size={size!r}. "
-            f"Fix: pass image_size only."
-        )
-    warnings.warn(
-        f"{owner}: the option 'size' is deprecated and will be removed in a future release; it is now "
-        f"called 'image_size', as in the Fetch and ALE envs. Fix: pass image_size={size!r}.",
-        FutureWarning,
-        stacklevel=4,
-    )
-    return size
-
-
-def _parse_size(size: Any, native: tuple[int, int]) -> tuple[int, int]:
-    if isinstance(size, (int, np.integer)) and not isinstance(size, bool):
-        hw = (int(size), int(size))
-    elif (
-        isinstance(size, (tuple, list))
-        and len(size) == 2
-        and all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in size)
-    ):
-        hw = (int(size[0]), int(size[1]))
-    else:
-        raise TypeError(
-            f"image_size={size!r} must be an int or a (height, width) pair of ints. Fix: e.g. image_size=84"
-        )
-    if hw[0] < native[0] or hw[1] < native[1] or max(hw) > _MAX_SIZE:
-        raise ValueError(
-            f"image_size={size!r} cannot be drawn: this game's sprites live on a {native[0]}x{native[1]} "
-            f"canvas, so height and width must be in [{native[0]}, {_MAX_SIZE}] and "
-            f"[{native[1]}, {_MAX_SIZE}]; for smaller images add gymnasium.wrappers.ResizeObservation"
-        )
-    return hw
 
 
 def _entry(kernel: Any, *args: Any) -> Any:
@@ -109,7 +65,6 @@ class ArcadeGame:
     Args:
         num_envs: number of games ``B`` held in the arrays.
         image_size: output image size, an int or ``(H, W)``, at least :attr:`canvas_shape` (default 64).
-        size: deprecated alias of ``image_size`` (warns).
         audio_history: ``None`` for the current window ``(L,)``, or ``K >= 1`` for ``(K, L)``.
         sample_rate: audio samples per second (4,000 to 48,000).
         max_steps: truncate an episode after this many steps (``None``: never; the single env
@@ -140,8 +95,7 @@ class ArcadeGame:
         self,
         num_envs: int,
         *,
-        image_size: int | tuple[int, int] | None = None,
-        size: int | tuple[int, int] | None = None,
+        image_size: int | tuple[int, int] = 64,
         audio_history: int | None = None,
         sample_rate: int = DEFAULT_SAMPLE_RATE,
         max_steps: int | None = None,
@@ -178,7 +132,10 @@ class ArcadeGame:
         self.num_envs = B = int(num_envs)
         self.opts: dict[str, Any] = {**self.option_defaults, **options}
         self.validate_options(self.opts)
-        self.size = _parse_size(resolve_image_size(image_size, size, name), self.canvas_shape)
+        native = self.canvas_shape
+        self.size = parse_image_size(image_size, low=native, high=_MAX_SIZE, hint=(
+            f"This game's sprites live on a {native[0]}x{native[1]} canvas; for smaller images add "
+            "gymnasium.wrappers.ResizeObservation."))
         self.audio_history = None if audio_history is None else int(audio_history)
         self.sample_rate = int(sample_rate)
         self.window = int(round(self.sample_rate * STEP_SECONDS))

@@ -64,6 +64,7 @@ from semi_envs.fetch.view import (  # noqa: E402
     hull_pixels,
     project,
 )
+from semi_envs.options import image_size as parse_image_size  # noqa: E402
 
 __all__ = ["DEFAULT_CAMERAS", "DEPTH_UNITS", "MOVED_DISTANCE", "TASKS", "FetchRGBDEnv", "GoalMethods", "InteractionRate"]
 
@@ -104,26 +105,6 @@ def _child_generator(rng: np.random.Generator) -> np.random.Generator:
     if isinstance(seq, np.random.SeedSequence):
         return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, 0x50D)))
     return np.random.default_rng(rng.integers(2**63))
-
-
-def _check_size(name: str, value: int | Sequence[int]) -> tuple[int, int]:
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
-        h = w = int(value)
-    elif (
-        isinstance(value, Sequence)
-        and len(value) == 2
-        and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in value)
-    ):
-        h, w = int(value[0]), int(value[1])
-    else:
-        raise ValueError(
-            f"{name} must be an int or a (height, width) pair of ints, got {value!r}: e.g. {name}=64."
-        )
-    if h < 1 or w < 1 or h > 2048 or w > 2048:
-        raise ValueError(
-            f"{name} must be between 1 and 2048 pixels per side, got {value!r}: e.g. {name}=64 or {name}=84."
-        )
-    return h, w
 
 
 class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
@@ -357,8 +338,8 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
                 "max_rotation and rotation_limit must be positive finite radians, e.g. 0.2 and 1.57."
             )
         self.task = task
-        self.image_size = _check_size("image_size", image_size)
-        self.render_size = _check_size("render_size", render_size)
+        self.image_size = parse_image_size(image_size)
+        self.render_size = parse_image_size(render_size, name="render_size")
         self.depth_range = (near, far)
         self.depth_units = depth_units
         self.include_state = bool(include_state)

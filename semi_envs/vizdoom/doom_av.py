@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from semi_envs.options import image_size as parse_image_size
 from semi_envs.vizdoom import game as doom
 from semi_envs.vizdoom.audio import VIZDOOM_TIC_RATE, StepAudio, source_rate_for
 from semi_envs.vizdoom.image import AreaResize
@@ -78,24 +79,9 @@ def _check_int(name: str, value: Any, low: int, high: int) -> int:
 
 
 def _image_hw(image_size: int | tuple[int, int] | None) -> tuple[int, int] | None:
-    if image_size is None:
-        return None
-    if isinstance(image_size, (int, np.integer)) and not isinstance(image_size, bool):
-        hw = (int(image_size), int(image_size))
-    elif (
-        isinstance(image_size, (tuple, list))
-        and len(image_size) == 2
-        and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in image_size)
-    ):
-        hw = (int(image_size[0]), int(image_size[1]))
-    else:
-        raise ValueError(
-            f"image_size must be an int, a (height, width) pair of ints or None (the rendered "
-            f"screen), got {image_size!r}"
-        )
-    if min(hw) < 8 or max(hw) > 1920:
-        raise ValueError(f"image_size {hw} is out of range: use sides between 8 and 1920 pixels")
-    return hw
+    """``None`` (the rendered screen) or the shared parser's ``(height, width)``, sides 8-1920."""
+    return None if image_size is None else parse_image_size(
+        image_size, low=8, high=1920, hint="Or image_size=None for the rendered screen.")
 
 
 class DoomAVEnv(gym.Env):

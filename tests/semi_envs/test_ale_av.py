@@ -159,7 +159,7 @@ def test_check_env(ale_py):
     [
         ({"frameskip": 0}, "frameskip"),
         ({"repeat_action_probability": 1.5}, "repeat_action_probability"),
-        ({"image_size": 2}, "cannot be drawn"),
+        ({"image_size": 2}, r"each side in \[8, 1024\] pixels"),
         ({"image_size": "big"}, "image_size"),
         ({"noop_max": -1}, "noop_max"),
         ({"render_mode": "human"}, "render_mode"),

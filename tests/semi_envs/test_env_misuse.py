@@ -16,16 +16,13 @@ import semi_envs  # noqa: F401
     lambda **kw: gym.make("SEMI/Paddle-AV-v0", **kw),
     lambda **kw: gym.make_vec("SEMI/Paddle-AV-v0", num_envs=2, **kw),
 ])
-def test_arcade_image_size_and_its_deprecated_alias(make):
+def test_arcade_image_size(make):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         env = make(image_size=80)
     assert env.observation_space["image"].shape[-3:] == (80, 80, 3)
-    with pytest.warns(FutureWarning, match="'size' is deprecated.*Fix: pass image_size=72"):
-        old = make(size=72)
-    assert old.observation_space["image"].shape[-3:] == (72, 72, 3)
-    with pytest.raises(TypeError, match="both image_size=80 and its deprecated alias size=72"):
-        make(image_size=80, size=72)
+    with pytest.raises(TypeError, match="size"):  # the old alias is gone: an unknown option
+        make(size=72)
 
 
 def test_one_image_size_option_across_env_families():
@@ -37,6 +34,16 @@ def test_one_image_size_option_across_env_families():
 
     for cls in (PaddleEnv, AtariAVEnv, FetchRGBDEnv):
         assert "image_size" in inspect.signature(cls.__init__).parameters, cls
+
+
+@pytest.mark.parametrize("env_id", ["SEMI/Paddle-AV-v0", "SEMI/FetchPush-RGBD-v0", "SEMI/MsPacman-ALE-AV-v0"])
+@pytest.mark.parametrize("bad", [0, 64.0, (64,), (64, "a"), True, 5000])
+def test_a_bad_image_size_gets_one_error_in_every_family(env_id, bad):
+    if "ALE" in env_id:
+        pytest.importorskip("ale_py")
+    with pytest.raises(ValueError, match=r"image_size=.* must be an int or a \(height, width\) pair of ints, "
+                                         r"each side in \[\d+, \d+\].* pixels\. Fix: e.g\. image_size="):
+        gym.make(env_id, image_size=bad)
 
 
 # ----------------------------------------------------------------------------- Fetch

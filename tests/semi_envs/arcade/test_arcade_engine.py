@@ -123,8 +123,8 @@ def test_size_and_audio_history_options():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"image_size": 32}, "cannot be drawn"),
-        ({"image_size": (64, 5000)}, "cannot be drawn"),
+        ({"image_size": 32}, r"each side in \[\d+, 1024\].*sprites live on a \d+x\d+ canvas.*ResizeObservation"),
+        ({"image_size": (64, 5000)}, "each side in"),
         ({"image_size": "big"}, "must be an int"),
         ({"audio_history": 0}, "audio_history"),
         ({"audio_history": -2}, "audio_history"),
