@@ -1,6 +1,6 @@
 """Play an audio-visual env with the keyboard, seeing the upscaled frame and hearing its sound.
 
-:func:`play` is the library call; the command is ``semi-play SEMI/<Name>-AV-v0`` (or an
+:func:`play` is the library call; the command is ``semi-play --env SEMI/<Name>-AV-v0`` (or an
 ``-ALE-AV-v0`` id; :mod:`semi_gym.play`). Needs pygame, the optional extra
 ``pip install "semi-gym[play]"``.
 
@@ -212,7 +212,7 @@ class NoDisplayError(RuntimeError):
 
 _NO_DISPLAY_FIX = (
     "Fix: run it in a desktop session (or over ssh -X), or record the env instead: "
-    "semi-record ENV_ID OUT --steps 300 (video and sound files); for "
+    "semi-record --env ID --out PATH --steps 300 (video and sound files); for "
     "scripted runs without a window set SDL_VIDEODRIVER=dummy."
 )
 

@@ -14,7 +14,7 @@ AAC track), see :func:`env_audio_channels`.
 
 Command line (:mod:`semi_gym.record`)::
 
-    semi-record SEMI/Breakout-ALE-AV-v0 runs/breakout --steps 300
+    semi-record --env SEMI/Breakout-ALE-AV-v0 --out runs/breakout --steps 300
 
 Example:
     >>> import numpy as np, pathlib, tempfile, wave

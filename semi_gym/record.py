@@ -2,8 +2,8 @@
 
 Usage::
 
-    semi-record SEMI/Breakout-ALE-AV-v0 runs/breakout --steps 300   # MP4 with sound (ffmpeg on PATH)
-    semi-record SEMI/Paddle-AV-v0 runs/paddle --fmt gif            # GIF + WAV
+    semi-record --env SEMI/Breakout-ALE-AV-v0 --out runs/breakout --steps 300   # MP4 with sound (ffmpeg)
+    semi-record --env SEMI/Paddle-AV-v0 --out runs/paddle --fmt gif            # GIF + WAV
 
 Exit status 0 on success, 2 with one line naming the fix for a mistake (an unknown id or
 option, a bad number).
@@ -12,7 +12,7 @@ Example:
     >>> import tempfile
     >>> from pathlib import Path
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     rc = main(["SEMI/Paddle-AV-v0", f"{d}/ep", "--steps", "3", "--fmt", "gif", "--quiet"])
+    ...     rc = main(["--env", "SEMI/Paddle-AV-v0", "--out", f"{d}/ep", "--steps", "3", "--fmt", "gif", "--quiet"])
     ...     written = sorted(p.name for p in Path(d).iterdir())
     >>> rc, written
     (0, ['ep.gif', 'ep.wav'])
@@ -35,8 +35,8 @@ __all__ = ["build_parser", "main"]
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``semi-record``."""
     parser = argparse.ArgumentParser(prog="semi-record", description="Record an episode of a SEMI env with its sound.")
-    parser.add_argument("env_id", help="e.g. SEMI/Breakout-ALE-AV-v0")
-    parser.add_argument("out", help="output path without suffix")
+    parser.add_argument("--env", required=True, help="env id, e.g. SEMI/Breakout-ALE-AV-v0")
+    parser.add_argument("--out", required=True, help="output path without suffix")
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--fmt", choices=("auto", "mp4", "gif"), default="auto")
@@ -46,14 +46,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``semi-record ENV_ID OUT [--steps N] [--seed S] [--fmt auto|mp4|gif] [--env-kwargs JSON]``."""
+    """``semi-record --env ID --out PATH [--steps N] [--seed S] [--fmt auto|mp4|gif] [--env-kwargs JSON]``."""
     args = build_parser().parse_args(argv)
     try:
         if args.steps < 1:
             raise ValueError(f"--steps must be at least 1, got {args.steps}.")
-        check_env_id(args.env_id, "ENV_ID")
-        check_env_kwargs(args.env_id, args.env_kwargs)
-        env = gym.make(args.env_id, render_mode="rgb_array", **args.env_kwargs)
+        check_env_id(args.env, "--env")
+        check_env_kwargs(args.env, args.env_kwargs)
+        env = gym.make(args.env, render_mode="rgb_array", **args.env_kwargs)
     except (ValueError, TypeError) as exc:
         print(f"semi-record: error: {exc}", file=sys.stderr)
         return 2

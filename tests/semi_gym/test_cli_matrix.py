@@ -36,16 +36,16 @@ MISTAKES = {
                                       "did you mean 'batch_size'"),
     ("semi-probe", "bad JSON"): (["--env-kwargs", "[1, 2]", "--out", "{out}"], "expected a JSON object"),
     ("semi-probe", "bad number"): (["--train-steps", "0", "--out", "{out}"], "--train-steps must be >= 1"),
-    ("semi-record", "unknown id"): (["SEMI/Padle-AV-v0", "{out}/ep"], "'SEMI/Paddle-AV-v0'"),
-    ("semi-record", "option key"): (["SEMI/Paddle-AV-v0", "{out}/ep", "--env-kwargs", '{"sizee": 32}'],
-                                    "did you mean 'size'"),
-    ("semi-record", "bad JSON"): (["SEMI/Paddle-AV-v0", "{out}/ep", "--env-kwargs", "{"], "not valid JSON"),
-    ("semi-record", "bad number"): (["SEMI/Paddle-AV-v0", "{out}/ep", "--steps", "0"], "--steps must be at least 1"),
+    ("semi-record", "unknown id"): (["--env", "SEMI/Padle-AV-v0", "--out", "{out}/ep"], "'SEMI/Paddle-AV-v0'"),
+    ("semi-record", "option key"): (["--env", "SEMI/Paddle-AV-v0", "--out", "{out}/ep", "--env-kwargs", '{"image_sise": 32}'],
+                                    "did you mean 'image_size'"),
+    ("semi-record", "bad JSON"): (["--env", "SEMI/Paddle-AV-v0", "--out", "{out}/ep", "--env-kwargs", "{"], "not valid JSON"),
+    ("semi-record", "bad number"): (["--env", "SEMI/Paddle-AV-v0", "--out", "{out}/ep", "--steps", "0"], "--steps must be at least 1"),
     ("semi-fetch-demo", "unknown id"): (["--env", "SEMI/FetchPsh-RGBD-v0", "--out", "{out}"],
                                         "'SEMI/FetchPush-RGBD-v0'"),
     ("semi-fetch-demo", "bad number"): (["--steps", "0", "--out", "{out}"], "--steps must be at least 1"),
-    ("semi-play", "unknown id"): (["SEMI/Padle-AV-v0"], "'SEMI/Paddle-AV-v0'"),
-    ("semi-play", "bad number"): (["SEMI/Paddle-AV-v0", "--scale", "0"], "--scale must be >= 1"),
+    ("semi-play", "unknown id"): (["--env", "SEMI/Padle-AV-v0"], "'SEMI/Paddle-AV-v0'"),
+    ("semi-play", "bad number"): (["--env", "SEMI/Paddle-AV-v0", "--scale", "0"], "--scale must be >= 1"),
 }
 
 
