@@ -5,14 +5,19 @@ holds what the next iterations depend on: the agent's parameters and optimizer, 
 with its optimizer, replay buffer, RNG and normalizers, SEMI's lagged policy pi_r, the global RNG
 states (torch, numpy, random), SB3's counters, the progress rows and the episodes in progress.
 
-The envs' own state (MuJoCo, game state, TimeLimit counters, ``VecMonitor``'s episode sums) is
-not pickled: it is rebuilt by **replaying** the recorded actions from the seeded reset, which is
-exact because every ``SEMI/`` env is deterministic under ``reset(seed=...)``; the replayed
-observation is compared with the saved one, and a mismatch (an env that is not deterministic)
-raises instead of resuming into a different run. Replaying costs one env step (and one reward
-scoring, without training) per recorded step.
+The envs' own state: envs that save their state (:mod:`semi_envs.env_state`: the Fetch ids and
+the arcade games) are checkpointed by it, with their wrappers' counters and ``VecMonitor``'s
+episode sums, so a resume costs O(1) env steps and the checkpoint does not grow with the run.
+Other envs (ALE, ViZDoom, any env without the protocol, or ``--vec subproc``) are rebuilt by
+**replaying** the recorded actions from the seeded reset, exact because every ``SEMI/`` env is
+deterministic under ``reset(seed=...)``. Either way the restored observation is compared with the
+saved one, and a mismatch raises instead of resuming into a different run.
 
-Files, in ``<run>/checkpoint/``: ``state.pt`` (counters, RNG, rows, actions), ``agent.pt``
+This is the one module that touches Stable-Baselines3's private attributes (the model's counters
+and rollout position, ``PolicySyncCallback``'s copy): :data:`SB3_VERSIONS` lists the versions it
+was written against, and a test fails on any other.
+
+Files, in ``<run>/checkpoint/``: ``state.pt`` (counters, RNG, rows, env states or actions), ``agent.pt``
 (``model.get_parameters()``), ``reward.pt`` (the wrapper's file with the replay buffer). They are
 written to ``checkpoint.tmp/`` and swapped in, so a kill while writing leaves the previous one.
 """
@@ -30,11 +35,15 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
+from semi_envs.env_state import get_wrapped_state, has_state, set_wrapped_state
 from semi_gym.vec_wrappers import ActionRecorder
 
-__all__ = ["CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "differing_options", "load_checkpoint", "replay", "restore_agent", "save_checkpoint"]
+__all__ = ["SB3_VERSIONS", "CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "differing_options",
+           "load_checkpoint", "restore_agent", "restore_envs", "save_checkpoint"]
 
-_FORMAT = 1
+_FORMAT = 2
+#: the Stable-Baselines3 versions whose private attributes this module reads and writes
+SB3_VERSIONS = ("2.9.2",)
 
 
 def checkpoint_dir(out: Path) -> Path:
@@ -92,13 +101,16 @@ def save_checkpoint(out: Path, *, model: Any, env: Any, recorder: ActionRecorder
         "last_episode_starts": np.array(model._last_episode_starts, copy=True),
         "train_log": {k: v for k, v in model.logger.name_to_value.items() if k.startswith("train/")},
         "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()},
-        "actions": np.stack(recorder.actions) if recorder.actions else None,
+        "env_state": (env_state := _env_state(recorder)),
+        "actions": None if env_state is not None or not recorder.actions else np.stack(recorder.actions),
         "env_obs": _copy_obs(recorder.last_obs),
         "exploration": exploration.state(),
         "sync": None if sync is None or sync._copy is None else {
             "copy": {k: v.detach().clone() for k, v in sync._copy.state_dict().items()},
             "last_sync": int(sync._last_sync), "n_syncs": int(sync.n_syncs)},
     }
+    if env_state is not None:
+        recorder.actions.clear()  # the states stand for them: memory and files stay O(1) in the run's length
     torch.save(state, tmp / "state.pt")
     torch.save(model.get_parameters(), tmp / "agent.pt")
     if callable(getattr(env, "save", None)):
@@ -136,32 +148,71 @@ def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | No
     return state
 
 
-def replay(env: Any, recorder: ActionRecorder, state: Mapping[str, Any]) -> None:
-    """Rebuild the envs' state by replaying the checkpoint's actions through ``env`` (not training).
+def _vec_chain(recorder: ActionRecorder) -> tuple[Any, Any]:
+    """``(VecMonitor, DummyVecEnv)`` below the recorder, or ``None`` for what is not there."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    ``env`` is the wrapper stack above ``recorder`` (the reward wrapper, if any): it scores the
-    replayed steps with training off, then its reward model, buffer and normalizers are loaded
-    from the checkpoint.
+    monitor = dummy = None
+    venv = recorder.venv
+    while venv is not None:
+        monitor = venv if isinstance(venv, VecMonitor) else monitor
+        dummy = venv if isinstance(venv, DummyVecEnv) else dummy
+        venv = getattr(venv, "venv", None)
+    return monitor, dummy
+
+
+def _env_state(recorder: ActionRecorder) -> dict[str, Any] | None:
+    """The envs' states and the monitor's episode sums, when every env saves its state; else ``None``."""
+    monitor, dummy = _vec_chain(recorder)
+    if monitor is None or dummy is None or not all(has_state(e) for e in dummy.envs):
+        return None
+    return {"envs": [get_wrapped_state(e) for e in dummy.envs],
+            "monitor": {"episode_returns": monitor.episode_returns.copy(),
+                        "episode_lengths": monitor.episode_lengths.copy(), "episode_count": monitor.episode_count}}
+
+
+def restore_envs(env: Any, recorder: ActionRecorder, state: Mapping[str, Any]) -> str:
+    """Bring the envs to the checkpoint: from their saved states, or by replaying its actions
+    through ``env`` (not training); returns how (``"states"`` or ``"replay"``).
+
+    ``env`` is the wrapper stack above ``recorder`` (the reward wrapper, if any): a replay scores
+    the replayed steps with training off; then its reward model, buffer and normalizers are
+    loaded from the checkpoint.
 
     Raises:
-        RuntimeError: if the replayed observation differs from the saved one.
+        RuntimeError: if the restored observation differs from the saved one.
     """
     trainable = hasattr(env, "train") and not callable(env.train)
     if trainable:
         env.train = False
     env.reset()
-    for actions in state["actions"] if state["actions"] is not None else ():
-        env.step(actions)
-    if not _obs_equal(recorder.last_obs, state["env_obs"]):
+    saved = state.get("env_state")
+    if saved is not None:
+        monitor, dummy = _vec_chain(recorder)
+        restored = [set_wrapped_state(e, s) for e, s in zip(dummy.envs, saved["envs"], strict=True)]
+        obs = {k: np.stack([o[k] for o in restored]) for k in restored[0]} if isinstance(restored[0], Mapping) \
+            else np.stack(restored)
+        for key, value in saved["monitor"].items():
+            setattr(monitor, key, np.array(value, copy=True) if isinstance(value, np.ndarray) else value)
+        recorder.last_obs = _copy_obs(state["env_obs"])
+        if callable(getattr(env, "resume_at", None)):
+            env.resume_at(state["env_obs"])
+        how, steps = "states", 0
+    else:
+        for actions in state["actions"] if state["actions"] is not None else ():
+            env.step(actions)
+        obs, how, steps = recorder.last_obs, "replay", len(state["actions"] if state["actions"] is not None else ())
+        recorder.actions = list(state["actions"]) if state["actions"] is not None else []
+    if not _obs_equal(obs, state["env_obs"]):
         raise RuntimeError(
-            f"Replaying {len(state['actions'])} recorded steps did not reproduce the checkpoint's observation: "
-            "an env of this run is not deterministic under reset(seed=...), so it cannot resume exactly. "
-            f"Fix: delete {state['folder']} to rerun from the start."
+            f"Restoring the envs ({how}{f' of {steps} recorded steps' if steps else ''}) did not reproduce the "
+            "checkpoint's observation: an env of this run is not deterministic under reset(seed=...), so it cannot "
+            f"resume exactly. Fix: delete {state['folder']} to rerun from the start."
         )
-    recorder.actions = [a for a in state["actions"]] if state["actions"] is not None else []
     if trainable:
         env.load(state["folder"] / "reward.pt")
         env.train = True
+    return how
 
 
 def restore_agent(model: Any, state: Mapping[str, Any]) -> None:

@@ -73,8 +73,8 @@ def run(config: ExploreConfig) -> ExploreResult:
     from semi_gym.checkpoint import (
         CheckpointCallback,
         load_checkpoint,
-        replay,
         restore_agent,
+        restore_envs,
         save_checkpoint,
     )
     from semi_gym.policies import BoundedMeanPolicy
@@ -94,9 +94,10 @@ def run(config: ExploreConfig) -> ExploreResult:
     try:
         wrapped, reward, modalities = build_reward_env(config, recorder)
         if resumed is not None:
-            echo(f"semi-explore: resuming {out}/ at {resumed['num_timesteps']} steps (replaying "
-                 f"{len(resumed['actions'])} recorded env steps)")
-            replay(wrapped, recorder, resumed)
+            how = restore_envs(wrapped, recorder, resumed)
+            echo(f"semi-explore: resumed {out}/ at {resumed['num_timesteps']} steps (envs restored "
+                 + ("from their saved states)" if how == "states" else f"by replaying {len(resumed['actions'])} "
+                    "recorded env steps)"))
     except BaseException:
         venv.close()
         raise

@@ -8,6 +8,7 @@ and the observation, info and render conventions (see :mod:`semi_envs.arcade.eng
 from __future__ import annotations
 
 import copy
+import pickle
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -218,6 +219,19 @@ class ArcadeEnv(gym.Env):
                 "incongruent": self._perturb and g.incongruent.item(),
             },
         )
+
+    def get_state(self) -> bytes:
+        """The whole game (level, sprites, sounds ringing, RNGs) as bytes, for :meth:`set_state`
+        (:mod:`semi_envs.env_state`)."""
+        return pickle.dumps((self.game, self._sound_src, self._needs_reset))
+
+    def set_state(self, state: bytes) -> dict[str, np.ndarray]:
+        """Continue from :meth:`get_state`'s bytes exactly as the env that wrote them would; the
+        observation of that state."""
+        self.game, self._sound_src, self._needs_reset = pickle.loads(state)
+        self._np_random = self.game.rngs[0]  # one generator, as reset() makes it
+        obs = self.game.observe()
+        return {"image": obs["image"][0].copy(), "audio": obs["audio"][0].copy()}
 
     def render(self) -> np.ndarray | None:
         """Return the current frame, upscaled 4x from the native canvas, as ``(4h, 4w, 3)`` uint8."""

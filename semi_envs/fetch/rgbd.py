@@ -605,6 +605,41 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         reward = float(self.sim.compute_reward(achieved, goal, info))
         return self._observe(state), reward, False, False, info
 
+    def get_state(self) -> dict[str, Any]:
+        """Everything the next steps depend on, for :meth:`set_state` (:mod:`semi_envs.env_state`):
+        MuJoCo's integration state (positions, velocities, controls, mocap, time, the solver's warm
+        start), the goal, the episode's flags, and the generators' states."""
+        m, d = self.sim.model, self.sim.data
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        physics = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, physics, spec)
+        sound = self._sound
+        return {
+            "physics": physics, "goal": np.array(self.sim.goal, copy=True),
+            "np_random": self.np_random.bit_generator.state,
+            "episode": (self._yaw, self._episode_touch, self._episode_touch_obj.copy(), self._spawn_xy.copy(),
+                        self._grip_start.copy(), self._audio.copy()),
+            "sound": None if sound is None else sound.get_state(),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> dict[str, np.ndarray]:
+        """Continue from :meth:`get_state`'s state exactly as the env that wrote it would; the
+        observation of that state (rendered again)."""
+        m, d = self.sim.model, self.sim.data
+        mujoco.mj_setState(m, d, np.asarray(state["physics"]), mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(m, d)
+        self.sim.goal = np.array(state["goal"], copy=True)
+        self.sim._render_callback()  # the goal marker where the goal is (mj_forward again: same state)
+        self.np_random.bit_generator.state = state["np_random"]
+        self.sim._np_random = self.np_random
+        (self._yaw, self._episode_touch, touch_obj, spawn, grip, audio) = state["episode"]
+        self._episode_touch_obj, self._spawn_xy, self._grip_start = touch_obj.copy(), spawn.copy(), grip.copy()
+        self._audio = audio.copy()
+        if self._sound is not None:
+            self._sound.set_state(state["sound"])
+            self._sound_rng = self._sound.rng
+        return self._observe(self.sim._get_obs() if self.include_state else {})
+
     # The goal-env methods exist only with include_state=True, the observations with the goal
     # keys: checkers (SB3's check_env) and HER take an env with compute_reward for a goal env.
     def _goal_method(self, name: str) -> Any:

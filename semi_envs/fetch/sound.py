@@ -323,6 +323,20 @@ class ContactSound:
         self.read(data, 0)
         self._clear()
 
+    def get_state(self) -> tuple:
+        """What rings on into the next step (modes, filters, hum, touching pairs) and the noise
+        generator's state, for :meth:`set_state`."""
+        return (self.rng.bit_generator.state, self._pairs.copy(), self._mode_state.copy(), self._bp_state.copy(),
+                self._hum_state.copy())
+
+    def set_state(self, state: tuple) -> None:
+        """Continue from :meth:`get_state`'s state (the noise from a generator of its own again)."""
+        rng_state, pairs, modes, bands, hum = state
+        self.rng = np.random.default_rng()
+        self.rng.bit_generator.state = rng_state
+        self._pairs[:], self._mode_state[:], self._bp_state[:], self._hum_state[:] = pairs, modes, bands, hum
+        self._clear()
+
     def _clear(self) -> None:
         self._drive[:] = 0.0
         self._hum[:] = 0.0

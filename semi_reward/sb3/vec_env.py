@@ -100,6 +100,11 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
         self._last_obs = copy_obs(obs, "VecIntrinsicReward")
         return obs
 
+    def resume_at(self, obs: dict[str, np.ndarray]) -> None:
+        """Continue from envs restored to a saved state: ``obs`` is their latest observation, the
+        ``O_t`` of the next transitions (a checkpoint's resume sets it after ``reset``)."""
+        self._last_obs = copy_obs(obs, type(self).__name__)
+
     def step_async(self, actions: np.ndarray) -> None:
         self._check_open()
         self._actions = np.array(actions, copy=True)

@@ -206,6 +206,40 @@ def test_resume_is_exact_for_every_reward_kind(tmp_path: Path, reward: str, monk
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
 
 
+@pytest.mark.parametrize("restore", ["states", "replay"])
+def test_resume_is_exact_from_the_envs_states_and_by_replay(tmp_path: Path, restore: str, monkeypatch) -> None:
+    """The envs come back from their saved states (O(1), no actions in the checkpoint) or, for envs
+    without the protocol, by replaying the recorded actions; both finish as the uninterrupted run."""
+    from semi_gym import checkpoint
+
+    if restore == "replay":  # as for an env without get_state / set_state
+        monkeypatch.setattr(checkpoint, "has_state", lambda env: False)
+    whole = run_explore(_config(tmp_path / "whole", "rnd"))
+    _interrupt_after(4, _config(tmp_path / "cut", "rnd"), monkeypatch)
+    saved = torch.load(tmp_path / "cut" / "checkpoint" / "state.pt", weights_only=False)
+    assert (saved["env_state"] is not None, saved["actions"] is None) == (restore == "states",) * 2
+    used = []
+    real = checkpoint.restore_envs
+    monkeypatch.setattr(checkpoint, "restore_envs", lambda *a: used.append(real(*a)) or used[-1])
+    resumed = run_explore(_config(tmp_path / "cut", "rnd"))
+    assert used == [restore]
+    assert len(whole.rows) == len(resumed.rows) == 6
+    for x, y in zip(whole.rows, resumed.rows, strict=True):
+        assert all(x[k] == y[k] or (math.isnan(x[k]) and math.isnan(y[k])) for k in x if k != "time_s"), (x, y)
+    pa, pb = whole.model.policy.state_dict(), resumed.model.policy.state_dict()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def test_checkpoint_pins_the_sb3_version_whose_privates_it_touches() -> None:
+    import stable_baselines3
+
+    from semi_gym.checkpoint import SB3_VERSIONS
+
+    assert stable_baselines3.__version__ in SB3_VERSIONS, (
+        f"semi_gym.checkpoint reads and writes SB3 {SB3_VERSIONS}'s private attributes; check them against "
+        f"{stable_baselines3.__version__} (the resume tests), then add it to SB3_VERSIONS.")
+
+
 def test_resume_refuses_a_checkpoint_of_other_options(tmp_path: Path, monkeypatch) -> None:
     _interrupt_after(2, _config(tmp_path / "r", "rnd"), monkeypatch)
     with pytest.raises(ValueError, match="other options.*learning_rate.*Fix: rerun with the same options"):
