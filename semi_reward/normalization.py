@@ -15,15 +15,14 @@ Which statistic (``statistic=``):
   scaled by ``c > 0`` normalizes to the same values.
 * ``"std"``: the standard deviation of the returns (RND's choice). It shrinks toward zero once a
   reward stops varying, so the normalized reward of a stalled model grows without bound as the
-  run goes on: measured on Paddle with SEMI's encoders at chance, the mean normalized reward rose
-  from 0.043 to 0.194 over 120k steps while the raw reward stayed flat. Kept for comparison. Early
+  run goes on (benchmarks/RESULTS.md, "Reward normalisation does not drift"). Kept for comparison. Early
   on the spread of the returns says little (all envs start alike), so while fewer than
   ``warmup`` returns (default 64) have been seen its divisor is ``max(std, |mean|)``.
 
 A calm start (``settle``, default 1,000 updates; ``restart_ratio``, default 10): a reward that is
 near zero for its first steps (SEMI's on the silent, identical first frames of a game: ``r^p`` is
 exactly 0 and ``r^a`` about 1e-6) builds a statistic near zero, and dividing the first real reward
-by it would multiply it by hundreds (measured on Paddle: 391 at step 37 against a median of 1.01).
+by it would multiply it by hundreds (benchmarks/RESULTS.md, "The normalizer starts calm").
 So while the statistic has taken in fewer than ``settle`` updates, a batch that would normalize to
 more than ``restart_ratio`` discards what came before it: the statistic, the returns and their step
 counts restart from that batch, whose rewards then normalize to at most ``sqrt(num_envs)``. After

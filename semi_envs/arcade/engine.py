@@ -39,10 +39,8 @@ Timing, audio and image
 * ``sound_design="shared"`` (default): every env of the game, whatever its seed, plays the same
   sounds, drawn from ``sound_seed`` (default 0; ``SeedSequence(sound_seed, spawn_key=(0x534F554E44,))``),
   as a cartridge game has one sound per event. A model that learns which sound goes with which
-  sight then learns one association across all parallel envs and episodes: measured with the
-  reward probe (8 envs, 3 seeds), SEMI's AUC for sounds swapped by the incongruity knob rose from
-  0.41 / 0.66 / 0.64 with a sound design per env seed to 0.65 / 0.78 / 0.87 with one shared design
-  (MazeChase / FormationShooter / LaneShooter). ``sound_design="per_seed"``: an
+  sight then learns one association across all parallel envs and episodes (the reward probe's
+  figures for both designs: docs/environments.md). ``sound_design="per_seed"``: an
   env's bank is drawn from a generator derived from the seed sequence of its ``np_random`` (after
   ``reset(seed=s)``: ``SeedSequence(s, spawn_key=(0x534F554E44,))``), so it is drawn again only
   when ``np_random`` is replaced: ``reset(seed=...)``, the first reset (seeded or not), or
