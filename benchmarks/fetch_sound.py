@@ -40,7 +40,7 @@ def rates(episodes: int) -> dict:
     import gymnasium as gym
 
     import semi_envs  # noqa: F401
-    from semi_gym.probe import _fetch_scripted_action
+    from semi_gym.probe import fetch_scripted_action
 
     env = gym.make(ENV)
     base = env.unwrapped
@@ -53,7 +53,7 @@ def rates(episodes: int) -> dict:
         scripted, phase = ep % 2 == 0, rng.normal(0.0, 0.02, 3)
         done = False
         while not done:
-            act = _fetch_scripted_action(env, rng, phase) if scripted else env.action_space.sample()
+            act = fetch_scripted_action(env, rng, phase) if scripted else env.action_space.sample()
             before = d.xpos[base._object_bodies[0]].copy()
             obs, _, term, trunc, info = env.step(act)
             done = term or trunc
@@ -86,7 +86,7 @@ def record_push(out: Path) -> dict:
 
     import semi_envs  # noqa: F401
     from semi_envs.recording import record_episode, rollout
-    from semi_gym.probe import _fetch_scripted_action
+    from semi_gym.probe import fetch_scripted_action
 
     def scripted_policy(env):  # the probe's reach into the block for 14 steps, then lift and hold
         rng, phase, t = np.random.default_rng(0), np.zeros(3), [0]
@@ -94,7 +94,7 @@ def record_push(out: Path) -> dict:
         def act(_obs):
             t[0] += 1
             if t[0] <= PUSH_STEPS:
-                return _fetch_scripted_action(env, rng, phase)
+                return fetch_scripted_action(env, rng, phase)
             return np.array([0.0, 0.0, 1.0 if t[0] <= PUSH_STEPS + 3 else 0.0, 0.0], np.float32)
 
         return act

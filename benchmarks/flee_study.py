@@ -37,7 +37,7 @@ def rollouts(env_kwargs: dict, seed: int, kind: str, model=None) -> dict[str, np
     import gymnasium as gym
 
     import semi_envs  # noqa: F401
-    from semi_gym.probe import _fetch_scripted_action
+    from semi_gym.probe import fetch_scripted_action
 
     env = gym.make(ENV, **env_kwargs)
     env.action_space.seed(seed)
@@ -51,7 +51,7 @@ def rollouts(env_kwargs: dict, seed: int, kind: str, model=None) -> dict[str, np
             if kind == "agent":
                 act = model.predict(obs, deterministic=False)[0]
             elif kind == "push":
-                act = _fetch_scripted_action(env, rng, phase)
+                act = fetch_scripted_action(env, rng, phase)
             else:
                 act = env.action_space.sample()
             nxt, _, term, trunc, info = env.step(act)

@@ -74,7 +74,8 @@ import numpy as np
 from semi_gym.cli import json_object
 from semi_gym.outputs import replaced, write_csv, write_text
 
-__all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "main", "run_probe", "view_footprint"]
+__all__ = ["ProbeConfig", "Rollout", "auc", "collect", "compare", "fetch_scripted_action", "main", "record_flags", "run_probe",
+           "view_footprint"]
 
 QUICK = {"train_steps": 768, "heldout_steps": 256, "num_envs": 4}
 
@@ -170,7 +171,7 @@ class Rollout:
         return obs, self.actions[t, b], nxt, {k: v[t, b] for k, v in self.flags.items()}
 
 
-def _fetch_scripted_action(env: Any, rng: np.random.Generator, phase: np.ndarray) -> np.ndarray:
+def fetch_scripted_action(env: Any, rng: np.random.Generator, phase: np.ndarray) -> np.ndarray:
     """A noisy P-controller that brings the fingers to the object and pushes through it."""
     sim = env.unwrapped.sim
     grip = sim._utils.get_site_xpos(sim.model, sim.data, "robot0:grip")
@@ -189,7 +190,7 @@ def collect(env_id: str, steps: int, num_envs: int, seed: int, *, env_kwargs: Ma
     The vector env is ``gymnasium.make_vec`` (the id's batched ``vector_entry_point`` where it has
     one, else ``SyncVectorEnv``) in ``NEXT_STEP`` autoreset mode, reset with ``seed``; the random
     actions come from the action space seeded with ``seed``. ``scripted`` (Fetch ids with an
-    object only) is the share of episodes that follow :func:`_fetch_scripted_action`.
+    object only) is the share of episodes that follow :func:`fetch_scripted_action`.
     """
     import gymnasium as gym
 
@@ -222,13 +223,13 @@ def collect(env_id: str, steps: int, num_envs: int, seed: int, *, env_kwargs: Ma
             act = np.asarray(vec.action_space.sample())
             if script:
                 for i in np.flatnonzero(scripted_ep):
-                    act[i] = _fetch_scripted_action(envs[i], rng, phase[i])
+                    act[i] = fetch_scripted_action(envs[i], rng, phase[i])
             actions[t] = act
             valid[t] = ~resetting
             nxt, _, term, trunc, info = vec.step(act)
             for k in keys:
                 obs[k][t + 1] = nxt[k]
-            _record_flags(flags, info, t, n_steps, num_envs)
+            record_flags(flags, info, t, n_steps, num_envs)
             if audio_key is not None:
                 window = np.asarray(nxt[audio_key]).reshape(num_envs, -1, np.asarray(nxt[audio_key]).shape[-1])[:, -1]
                 flags.setdefault("audible", np.zeros((n_steps, num_envs), bool))[t] = np.abs(window).max(-1) > 0
@@ -242,7 +243,9 @@ def collect(env_id: str, steps: int, num_envs: int, seed: int, *, env_kwargs: Ma
     return Rollout(obs, actions, valid, flags)
 
 
-def _record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int, n_steps: int, num_envs: int) -> None:
+def record_flags(flags: dict[str, np.ndarray], info: Mapping[str, Any], t: int, n_steps: int, num_envs: int) -> None:
+    """Step ``t``'s event flags (the module's table) from a vector env's ``info`` into ``flags``."""
+
     def put(name: str, values: Any) -> None:
         flags.setdefault(name, np.zeros((n_steps, num_envs), bool))[t] = np.asarray(values, bool)
 

@@ -266,3 +266,15 @@ def test_the_reward_contract_is_small():
     names = {name for name, _, _ in surface}
     assert {"score", "observe", "score_and_observe", "update", "save", "load", "_score", "_loss"} <= names
     assert 2 * len(surface) <= 60, [name for name, _, _ in surface]
+
+
+def test_no_private_name_crosses_a_module_boundary():
+    """``from our_module import _private`` outside that module: the name is the other module's detail."""
+    bad = []
+    for package in (*PACKAGES, "benchmarks"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in PACKAGES:
+                    bad += [f"{path.relative_to(ROOT)}:{node.lineno} imports {a.name} from {node.module}"
+                            for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not bad, "\n".join(bad)

@@ -189,7 +189,7 @@ def test_touch_steps_sounded_and_untouchable_steps_silent():
     fingers touch the block are sounded, >= 95 % of those on which nothing can touch (the gripper
     10 cm from the block and 6 cm above it, or above the table's block height when the block has
     fallen to the floor; the block still) are silent."""
-    from semi_gym.probe import _fetch_scripted_action
+    from semi_gym.probe import fetch_scripted_action
 
     env = FetchRGBDEnv("push", sound=True)
     rng = np.random.default_rng(0)
@@ -199,7 +199,7 @@ def test_touch_steps_sounded_and_untouchable_steps_silent():
         scripted, phase = ep % 2 == 0, rng.normal(0.0, 0.02, 3)
         d = env.sim.data
         for _ in range(50):
-            act = _fetch_scripted_action(env, rng, phase) if scripted else rng.uniform(-1, 1, 4).astype(np.float32)
+            act = fetch_scripted_action(env, rng, phase) if scripted else rng.uniform(-1, 1, 4).astype(np.float32)
             before = d.xpos[env._object_bodies[0]].copy()
             obs, _, _, _, info = env.step(act)
             grip, obj = d.site_xpos[env._grip_site], d.xpos[env._object_bodies[0]]

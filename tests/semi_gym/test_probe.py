@@ -44,12 +44,12 @@ def test_collect_marks_autoreset_steps_and_reads_event_flags():
 
 
 def test_fetch_flags_from_the_vector_infos():
-    from semi_gym.probe import GRIPPER_AWAY, _record_flags
+    from semi_gym.probe import GRIPPER_AWAY, record_flags
 
     flags: dict = {}
     info = {"object_moved": [True, False, False], "gripper_in_view": [True, False, True],
             "gripper_travel": [0.0, GRIPPER_AWAY, GRIPPER_AWAY - 1e-6], "episode_interaction": [False, True, False]}
-    _record_flags(flags, info, 1, 2, 3)
+    record_flags(flags, info, 1, 2, 3)
     assert flags["object moved"][1].tolist() == [True, False, False]
     assert flags["gripper out of view"][1].tolist() == [False, True, False]
     assert flags["gripper away"][1].tolist() == [False, True, False]
