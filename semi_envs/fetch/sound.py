@@ -358,7 +358,7 @@ class ContactSound:
         noise = self._quiet
         if self._drive[1].any() or self._bp_state.any():  # uniform noise of unit variance
             noise = (self.rng.random((len(MATERIALS), self.window)) - 0.5) * np.sqrt(12.0)
-        self._gains[:] = IMPACT_GAIN, SCRAPE_GAIN, HUM_GAIN  # module values at call time (tests vary them)
+        self._gains[:] = IMPACT_GAIN, SCRAPE_GAIN, HUM_GAIN  # the module's values as they are now
         _render(self._drive, self._hum, noise, self.mode_material, self.mode_rot, self.mode_gain, self._mode_state,
                 self.bp_coef, self._bp_state, self._hum_state, self.edges, self._gains, out)
         self._clear()
