@@ -47,7 +47,6 @@ from gymnasium.utils import EzPickle  # noqa: E402
 
 from semi_envs.fetch.push3 import FetchPush3Sim  # noqa: E402
 from semi_envs.fetch.renderer import RGBDRenderer  # noqa: E402
-from semi_envs.fetch.sound import ContactSound  # noqa: E402
 from semi_envs.fetch.tasks import (  # noqa: E402
     FINGER_BODIES,
     GRIPPER_BODIES,
@@ -397,9 +396,13 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
             "depth": spaces.Box(lo, hi, (h, w, 1), np.float32),
         }
         modalities = {"rgb": "image", "depth": "depth"}
-        self._sound: ContactSound | None = None
+        self._sound: Any = None  # semi_envs.fetch.sound.ContactSound with sound=True
         self._sound_rng: np.random.Generator | None = None
         if sound:
+            from semi_envs.fetch.sound import (
+                ContactSound,  # numba: imported only by the ids with sound
+            )
+
             self._sound = ContactSound(model, int(sample_rate), self.sim.n_substeps, motor_hum=bool(motor_hum))
             obs_spaces["audio"] = spaces.Box(-1.0, 1.0, (self._sound.window,), np.float32)
             modalities["audio"] = "audio"
