@@ -199,10 +199,11 @@ def restore_envs(env: Any, recorder: ActionRecorder, state: Mapping[str, Any]) -
             env.resume_at(state["env_obs"])
         how, steps = "states", 0
     else:
-        for actions in state["actions"] if state["actions"] is not None else ():
+        recorded = list(state["actions"]) if state["actions"] is not None else []
+        for actions in recorded:
             env.step(actions)
-        obs, how, steps = recorder.last_obs, "replay", len(state["actions"] if state["actions"] is not None else ())
-        recorder.actions = list(state["actions"]) if state["actions"] is not None else []
+        obs, how, steps = recorder.last_obs, "replay", len(recorded)
+        recorder.actions = recorded
     if not _obs_equal(obs, state["env_obs"]):
         raise RuntimeError(
             f"Restoring the envs ({how}{f' of {steps} recorded steps' if steps else ''}) did not reproduce the "
