@@ -1,8 +1,8 @@
 """Options the env families share, parsed once: one error type (``ValueError``), one message style.
 
 Example:
-    >>> image_size(84), image_size((48, 64))
-    ((84, 84), (48, 64))
+    >>> image_size(84), image_size((48, 64)), sample_rate(16000)
+    ((84, 84), (48, 64), 16000)
     >>> image_size(4, low=8, high=1024)
     Traceback (most recent call last):
     ValueError: image_size=4 must be an int or a (height, width) pair of ints, each side in [8, 1024] pixels. Fix: e.g. image_size=84.
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["image_size"]
+__all__ = ["image_size", "sample_rate"]
 
 
 def _is_int(value: Any) -> bool:
@@ -48,3 +48,14 @@ def image_size(value: Any, *, name: str = "image_size", low: int | tuple[int, in
         raise ValueError(f"{name}={value!r} must be an int or a (height, width) pair of ints, each side in "
                          f"{sides} pixels. Fix: e.g. {name}={example}.{(' ' + hint) if hint else ''}")
     return hw
+
+
+def sample_rate(value: Any) -> int:
+    """``value`` as an audio sample rate: an int in [4000, 48000] Hz.
+
+    Raises:
+        ValueError: not an int (a bool is not one), or out of range.
+    """
+    if not _is_int(value) or not 4000 <= value <= 48000:
+        raise ValueError(f"sample_rate={value!r} must be an int in [4000, 48000] Hz. Fix: e.g. sample_rate=16000.")
+    return int(value)

@@ -108,8 +108,6 @@ class IntrinsicReward(SavedState, abc.ABC):
     score_fields: tuple[str, ...] = ("obs", "actions", "next_obs")
     #: fewest modalities the reward accepts.
     min_modalities: int = 2
-    #: constructor kwargs that are not saved (e.g. callables); set them again after ``load``.
-    unsaved_kwargs: tuple[str, ...] = ()  # (read by SavedState.state_dict)
 
     def __new__(cls, *args: Any, **kwargs: Any):
         obj = super().__new__(cls)

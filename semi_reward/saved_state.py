@@ -42,6 +42,7 @@ class SavedState:
     and the constructor arguments that ``IntrinsicReward.__new__`` keeps in ``_init_args``.
     """
 
+    #: constructor kwargs that are not saved (e.g. callables); set them again after ``load``.
     unsaved_kwargs: tuple[str, ...] = ()
 
     def state_dict(self, include_buffer: bool = False) -> dict:

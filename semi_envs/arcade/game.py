@@ -21,6 +21,7 @@ from semi_envs.arcade.kernels import Engine
 from semi_envs.arcade.raster import nearest_index, pack_rgb, random_palette
 from semi_envs.arcade.streams import GAMMA, mix64_int, units
 from semi_envs.options import image_size as parse_image_size
+from semi_envs.options import sample_rate as parse_sample_rate
 
 __all__ = ["DEFAULT_SAMPLE_RATE", "STEP_SECONDS", "ArcadeGame"]
 
@@ -119,8 +120,7 @@ class ArcadeGame:
                 f"audio_history={audio_history!r} must be None (audio shape (L,)) or an int >= 1 "
                 f"(audio shape (K, L), the last K step windows)"
             )
-        if not isinstance(sample_rate, (int, np.integer)) or not 4000 <= sample_rate <= 48000:
-            raise ValueError(f"sample_rate={sample_rate!r} must be an int in [4000, 48000] Hz, e.g. 16000")
+        parse_sample_rate(sample_rate)
         if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
             raise ValueError(f"max_steps={max_steps!r} must be None or an int >= 1")
         if not 1 <= len(self.actions) <= _MAX_ACTIONS:

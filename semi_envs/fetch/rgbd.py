@@ -64,6 +64,7 @@ from semi_envs.fetch.view import (  # noqa: E402
     project,
 )
 from semi_envs.options import image_size as parse_image_size  # noqa: E402
+from semi_envs.options import sample_rate as parse_sample_rate  # noqa: E402
 
 __all__ = ["DEFAULT_CAMERAS", "DEPTH_UNITS", "MOVED_DISTANCE", "TASKS", "FetchRGBDEnv", "GoalMethods", "InteractionRate"]
 
@@ -301,8 +302,7 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
                     f"{name} must be a camera name (str), got {value!r}. Fix: e.g. {name}='external_camera_0' "
                     "(cameras of the scene: external_camera_0, head_camera_rgb, gripper_camera_rgb, lidar)."
                 )
-        if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, np.integer)) or not 4000 <= sample_rate <= 48000:
-            raise ValueError(f"sample_rate={sample_rate!r} must be an int in [4000, 48000] Hz, e.g. 16000.")
+        sample_rate = parse_sample_rate(sample_rate)
         if motor_hum and not sound:
             raise ValueError("motor_hum=True needs sound=True (the hum is part of the audio observation).")
         if reward_type not in ("sparse", "dense"):
@@ -399,15 +399,14 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         self._sound: Any = None  # semi_envs.fetch.sound.ContactSound with sound=True
         self._sound_rng: np.random.Generator | None = None
         if sound:
-            from semi_envs.fetch.sound import (
-                ContactSound,  # numba: imported only by the ids with sound
-            )
+            # numba comes with the sound: only the ids with sound import it
+            from semi_envs.fetch.sound import ContactSound
 
-            self._sound = ContactSound(model, int(sample_rate), self.sim.n_substeps, motor_hum=bool(motor_hum))
+            self._sound = ContactSound(model, sample_rate, self.sim.n_substeps, motor_hum=bool(motor_hum))
             obs_spaces["audio"] = spaces.Box(-1.0, 1.0, (self._sound.window,), np.float32)
             modalities["audio"] = "audio"
         self.sound, self.motor_hum = bool(sound), bool(motor_hum)
-        self.sample_rate = int(sample_rate) if sound else None
+        self.sample_rate = sample_rate if sound else None
         self._audio = np.zeros(self._sound.window if sound else 0, np.float32)
         if self.include_state:
             for key, space in self.sim.observation_space.spaces.items():
@@ -630,9 +629,8 @@ class FetchRGBDEnv(gym.Env[dict, np.ndarray], EzPickle):
         observation of that state (rendered again)."""
         m, d = self.sim.model, self.sim.data
         mujoco.mj_setState(m, d, np.asarray(state["physics"]), mujoco.mjtState.mjSTATE_INTEGRATION)
-        mujoco.mj_forward(m, d)
         self.sim.goal = np.array(state["goal"], copy=True)
-        self.sim._render_callback()  # the goal marker where the goal is (mj_forward again: same state)
+        self.sim._render_callback()  # the goal marker where the goal is, then mj_forward
         self.np_random.bit_generator.state = state["np_random"]
         self.sim._np_random = self.np_random
         (self._yaw, self._episode_touch, touch_obj, spawn, grip, audio) = state["episode"]

@@ -16,6 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from semi_envs.options import image_size as parse_image_size
+from semi_envs.options import sample_rate as parse_sample_rate
 from semi_envs.vizdoom import game as doom
 from semi_envs.vizdoom.audio import VIZDOOM_TIC_RATE, StepAudio, source_rate_for
 from semi_envs.vizdoom.image import AreaResize
@@ -253,7 +254,7 @@ class DoomAVEnv(gym.Env):
         self._started = False
         vzd = doom.import_vizdoom()
         self.frame_skip = _check_int("frame_skip", frame_skip, 1, 350)
-        self.sample_rate = _check_int("sample_rate", sample_rate, 4000, 48000)
+        self.sample_rate = parse_sample_rate(sample_rate)
         self.audio_channels = _check_int("audio_channels", audio_channels, 1, 2)
         if episode_timeout is not None:
             _check_int("episode_timeout", episode_timeout, 1, 2**31 - 1)
