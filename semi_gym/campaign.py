@@ -71,50 +71,28 @@ from typing import Any
 
 import numpy as np
 
+from semi_gym.campaign_runs import (
+    Campaign,
+    CampaignInterrupted,
+    Run,
+    child_env,
+    claim,
+    finished,
+    run_status,
+    slug,
+)
 from semi_gym.explore import run_explore
 from semi_gym.outputs import replaced, write_csv, write_text
+from semi_gym.ray_cluster import ray_address
 from semi_gym.run_config import ExploreConfig, Interrupted
 
-__all__ = ["Campaign", "Run", "execute", "load_campaign", "main", "report", "summarize_run"]
+__all__ = ["execute", "load_campaign", "main", "report", "summarize_run"]
 
 #: ``--quick``: one seed, two short iterations on two envs and a reward that trains at once.
 QUICK = {"steps": 128, "n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 2, "checkpoint_every": 1}
 QUICK_REWARD_KWARGS = {"batch_size": 32, "buffer_size": 256, "learning_starts": 32, "train_freq": 32}
 _GROUP_KEYS = {"name", "envs", "rewards", "seeds", "metric"}
 _CONFIG_FIELDS = {f.name for f in dataclasses.fields(ExploreConfig)} - {"env", "reward", "seed", "out", "resume"}
-
-
-@dataclasses.dataclass(frozen=True)
-class Run:
-    """One run of a campaign: its group, env, reward, seed and full configuration."""
-
-    group: str
-    env: str
-    reward: str
-    seed: int
-    config: ExploreConfig
-    metric: str | None = None  # the report's column for the group (default: the run's own metric)
-
-    @property
-    def run_id(self) -> str:
-        """``<group>/<env>/<reward>/s<seed>``: the run's folder below the campaign's."""
-        return f"{self.group}/{_slug(self.env)}/{_slug(self.reward)}/s{self.seed}"
-
-
-@dataclasses.dataclass
-class Campaign:
-    """A parsed campaign file."""
-
-    name: str
-    path: Path
-    root: Path
-    runs: list[Run]
-    description: str = ""
-
-
-def _slug(text: str) -> str:
-    text = text.split(":")[-1].replace("/", "-")
-    return "".join(c if c.isalnum() or c in "-_.+" else "_" for c in text)
 
 
 def _check_options(options: Mapping[str, Any], where: str) -> None:
@@ -197,11 +175,6 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def finished(run: Run) -> bool:
-    """Whether the run's folder holds its ``result.json``."""
-    return (Path(run.config.out or "") / "result.json").exists()
-
-
 def run_one(config: ExploreConfig) -> dict[str, Any]:
     """Run (or resume) one configuration and write its ``result.json``; returns the result."""
     t0 = time.perf_counter()
@@ -214,26 +187,6 @@ def run_one(config: ExploreConfig) -> dict[str, Any]:
     write_text(out / "result.json", json.dumps(payload, indent=2, default=float) + "\n")
     shutil.rmtree(out / "checkpoint", ignore_errors=True)  # finished: the checkpoint has done its job
     return payload
-
-
-class CampaignInterrupted(Exception):
-    """SIGINT or SIGTERM stopped a campaign after its running runs wrote their checkpoints."""
-
-    def __init__(self, signum: int, runs: list[str]) -> None:
-        super().__init__(f"{len(runs)} running run(s) checkpointed ({', '.join(runs) or 'none'}); "
-                         "rerun the same command to resume them.")
-        self.signum = signum
-
-
-def run_status(run: Run) -> str:
-    """``done``, ``interrupted at iteration N`` (a checkpoint to resume from), ``started`` or ``todo``."""
-    out = Path(run.config.out or "")
-    if finished(run):
-        return "done"
-    if (out / "checkpoint" / "state.pt").exists():
-        with (out / "progress.csv").open() as f:
-            return f"interrupted at iteration {sum(1 for _ in f) - 1}"
-    return "started" if (out / "run.json").exists() else "todo"
 
 
 def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
@@ -314,33 +267,11 @@ def execute(campaign: Campaign, jobs: int = 1, echo: Any = print) -> list[str]:
     return failed
 
 
-def _claim(out: Path) -> bool:
-    """Take ``<run>/run.lock`` for this process; ``False`` while another live process holds it."""
-    path = out / "run.lock"
-    for _ in range(2):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            try:
-                holder = int(path.read_text().strip() or 0)
-                os.kill(holder, 0)  # raises when that process is gone
-                return False
-            except (ValueError, ProcessLookupError, FileNotFoundError):
-                path.unlink(missing_ok=True)  # a stale lock of a killed campaign
-                continue
-            except PermissionError:
-                return False
-        with os.fdopen(fd, "w") as fh:
-            fh.write(str(os.getpid()))
-        return True
-    return False
-
-
 def _run_child(run: Run, echo: Any, lock: threading.Lock, live: dict[str, subprocess.Popen],
                stopping: threading.Event) -> bool:
     out = Path(run.config.out or "")
     out.mkdir(parents=True, exist_ok=True)
-    if not _claim(out):
+    if not claim(out):
         with lock:
             echo(f"[{run.run_id}] skipped: another campaign process is running it ({out / 'run.lock'})")
         return True
@@ -354,9 +285,7 @@ def _run_claimed(run: Run, out: Path, echo: Any, lock: threading.Lock, live: dic
                  stopping: threading.Event) -> bool:
     spec = out / "run.json"
     write_text(spec, json.dumps(dataclasses.asdict(run.config), indent=2) + "\n")
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           "NUMBA_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
-    env.setdefault("MUJOCO_GL", "egl")
+    env = child_env()
     t0 = time.perf_counter()
     with (out / "error.log").open("w") as err:
         # a session of its own: a Ctrl-C reaches the campaign, which asks each run to checkpoint once
@@ -526,7 +455,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
             ax.set_xlim(0, max(steps, default=1))
             ax.text(0.5, 0.5, f"no {metric.replace('_', ' ')}: no episode ended in these runs",
                     transform=ax.transAxes, ha="center", va="center")
-        png = root / f"curves_{_slug(group)}_{_slug(env)}.png"
+        png = root / f"curves_{slug(group)}_{slug(env)}.png"
         fig.tight_layout()
         with replaced(png) as tmp:
             fig.savefig(tmp, dpi=100)
@@ -566,6 +495,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="campaign folder (default runs/campaigns/<name>[-quick])")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                    help="runs at once, one process and one thread each")
+    p.add_argument("--ray-address", default=None,
+                   help="run each run as a task on this Ray cluster ('auto' or HOST:PORT, as `ray start --head` "
+                   "prints; default: $RAY_ADDRESS, else local processes); the cluster's free CPUs replace --jobs")
     p.add_argument("--quick", action="store_true", help="one seed, two short iterations per run (for tests)")
     p.add_argument("--only", action="append", default=[],
                    help="run only runs whose id contains this text (repeatable; all must match)")
@@ -604,7 +536,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{run_status(run)}  {run.run_id}")
         return 0
     try:
-        failed = [] if args.report_only else execute(campaign, jobs=args.jobs)
+        address = ray_address(args.ray_address)
+        if args.report_only:
+            failed = []
+        elif address:
+            from semi_gym.campaign_ray import execute_on_ray
+
+            failed = execute_on_ray(campaign, address)
+        else:
+            failed = execute(campaign, jobs=args.jobs)
+    except (ValueError, ImportError) as exc:
+        print(f"semi-explore campaign: error: {exc}", file=sys.stderr)
+        return 2
     except CampaignInterrupted as stop:
         print(f"semi-explore campaign: interrupted: {stop}", file=sys.stderr)
         return 128 + stop.signum

@@ -38,10 +38,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from semi_envs.env_state import get_wrapped_state, has_state, set_wrapped_state
 from semi_gym.vec_wrappers import ActionRecorder
 
-__all__ = ["SB3_VERSIONS", "CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "differing_options",
-           "load_checkpoint", "restore_agent", "restore_envs", "save_checkpoint"]
+__all__ = ["CHECKPOINT_FORMAT", "SB3_VERSIONS", "CheckpointCallback", "checkpoint_dir", "checkpoint_folder", "differing_options",
+           "load_checkpoint", "restore_agent", "restore_envs", "save_checkpoint", "swap_in"]
 
-_FORMAT = 2
+#: the layout of ``state.pt`` that this version writes and reads
+CHECKPOINT_FORMAT = 2
 #: the Stable-Baselines3 versions whose private attributes this module reads and writes
 SB3_VERSIONS = ("2.9.2",)
 
@@ -86,11 +87,11 @@ def save_checkpoint(out: Path, *, model: Any, env: Any, recorder: ActionRecorder
                     sync: Any, config: Mapping[str, Any]) -> Path:
     """Write the run's checkpoint (atomically replacing the previous one) and return its folder."""
     final = checkpoint_dir(out)
-    tmp, old = final.with_name("checkpoint.tmp"), final.with_name("checkpoint.old")
+    tmp = final.with_name("checkpoint.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     state = {
-        "format": _FORMAT,
+        "format": CHECKPOINT_FORMAT,
         "config": dict(config),
         "num_timesteps": int(model.num_timesteps),
         "n_updates": int(model._n_updates),
@@ -115,12 +116,19 @@ def save_checkpoint(out: Path, *, model: Any, env: Any, recorder: ActionRecorder
     torch.save(model.get_parameters(), tmp / "agent.pt")
     if callable(getattr(env, "save", None)):
         env.save(tmp / "reward.pt", include_buffer=True)
+    swap_in(tmp, final)
+    return final
+
+
+def swap_in(tmp: Path, final: Path) -> None:
+    """Make the complete folder ``tmp`` the folder ``final``, two renames that a kill at any point
+    leaves readable: ``final`` or, between the renames, ``final.old`` (:func:`checkpoint_folder`)."""
+    old = final.with_name(f"{final.name}.old")
     shutil.rmtree(old, ignore_errors=True)
     if final.exists():
         final.rename(old)
     tmp.rename(final)
     shutil.rmtree(old, ignore_errors=True)
-    return final
 
 
 def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -134,9 +142,9 @@ def load_checkpoint(out: Path, config: Mapping[str, Any]) -> dict[str, Any] | No
     if folder is None:
         return None
     state = torch.load(folder / "state.pt", weights_only=False)
-    if state.get("format") != _FORMAT:
+    if state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{folder} holds a checkpoint of format {state.get('format')!r}, this version reads "
-                         f"{_FORMAT}. Fix: delete {folder} to start the run afresh.")
+                         f"{CHECKPOINT_FORMAT}. Fix: delete {folder} to start the run afresh.")
     diff = differing_options(state["config"], config)
     if diff:
         changes = ", ".join(f"{k}: {state['config'].get(k)!r} -> {config.get(k)!r}" for k in diff[:5])

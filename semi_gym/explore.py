@@ -241,8 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         finished = check_out_dir(config)
         if finished:
-            print(f"semi-explore: {config.out_dir()}/ holds a finished run: nothing to resume "
-                  f"(its agent is {config.out_dir() / 'agent.zip'}).")
+            print(f"semi-explore: {config.out_dir()}/ holds a finished run: nothing to resume.")
             return 0
         run_explore(config)
     except (ValueError, ImportError) as exc:

@@ -15,7 +15,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["curve_figure", "plot_curve", "replaced", "write_csv", "write_text"]
+__all__ = ["curve_figure", "plot_curve", "replaced", "write_bytes", "write_csv", "write_text"]
 
 
 @contextlib.contextmanager
@@ -43,6 +43,12 @@ def write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` through :func:`replaced`."""
     with replaced(path) as tmp:
         tmp.write_text(text)
+
+
+def write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through :func:`replaced`."""
+    with replaced(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:

@@ -31,9 +31,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
+import shutil
 import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -41,10 +42,11 @@ import numpy as np
 
 from semi_gym.envs import check_env_kwargs, checked_make, register_ids
 from semi_gym.outputs import plot_curve, write_csv, write_text
-from semi_gym.run_config import ExploreConfig, ExploreResult, make_echo
+from semi_gym.ray_cluster import cluster_resources, init_local_ray, join_ray, ray_address
+from semi_gym.run_config import ExploreConfig, ExploreResult, Interrupted, StopOnSignal, make_echo
 
 __all__ = ["ENV_NAME", "make_env", "PerEnvSeed", "episode_stats_callback_class", "build_algorithm_config",
-           "LOOPBACK_ADDRESS", "init_local_ray", "join_ray", "cluster_resources", "local_reward_module", "probe_env", "run", "runner_layout"]
+           "local_reward_module", "probe_env", "run", "runner_layout"]
 
 #: the name under which :func:`make_env` is registered with ``ray.tune.registry.register_env``
 ENV_NAME = "semi_gym_env"
@@ -149,74 +151,6 @@ def probe_env(config: ExploreConfig) -> tuple[gym.spaces.Dict, gym.spaces.Space,
     return obs_space, act_space, meta
 
 
-#: The address every local Ray instance of the project advertises. Ray rewrites ``127.0.0.1`` and
-#: ``localhost`` to the machine's interface address, so its own traffic would leave loopback; other
-#: loopback addresses it keeps (checked with Ray 2.60: node and GCS at 127.0.0.2).
-LOOPBACK_ADDRESS = "127.0.0.2"
-
-
-def init_local_ray(num_env_runners: int, num_cpus: int | None = None) -> None:
-    """Start a local Ray instance for a run: one logical CPU per env runner plus the driver (at least
-    the machine's cores), one thread per worker, headless MuJoCo, workers at the driver's priority,
-    and every address on loopback (:data:`LOOPBACK_ADDRESS`).
-
-    Ray starts its workers at niceness 15; the env runners step the envs, and on a machine shared
-    with other jobs a niced runner gets little CPU (measured on Fetch at a load of 12 on 2 cores: one
-    niced runner sampled 10.6 steps/s while the same run's whole training loop averaged 22), so
-    ``RAY_worker_niceness`` is set to 0 unless already set.
-
-    Ray 2.60's GCS, raylet and worker servers listen on every interface whatever the node's address
-    (``ss -ltnp``); what a local start controls is the address they advertise, and with it every
-    connection Ray makes.
-    """
-    import ray
-
-    os.environ.setdefault("RAY_worker_niceness", "0")
-    # address="local": a new instance of this run's own, never a cluster that $RAY_ADDRESS or
-    # /tmp/ray/ray_current_cluster (left by any `ray start` on the machine) points to
-    ray.init(address="local", num_cpus=num_cpus or max(os.cpu_count() or 1, num_env_runners + 1),
-             include_dashboard=False, log_to_driver=False, configure_logging=False, _node_ip_address=LOOPBACK_ADDRESS,
-             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
-
-
-def join_ray(address: str) -> dict[str, Any]:
-    """Connect this driver to a running Ray cluster (``"auto"`` or ``HOST:PORT``, as ``ray.init``
-    takes it) with the run's worker settings, and return what the cluster holds: its alive nodes
-    (address, CPUs, GPUs) and totals."""
-    import socket
-
-    import ray
-
-    host, _, port = address.rpartition(":")
-    if address != "auto" and "://" not in address and port.isdigit():
-        try:  # Ray retries an address where nothing listens for minutes: say so at once
-            socket.create_connection((host, int(port)), timeout=5).close()
-        except OSError as err:
-            raise ValueError(
-                f"--ray-address {address}: nothing answers there ({err}). Fix: start a cluster with `ray start "
-                "--head` and pass the address it prints, or drop --ray-address to run on a local instance."
-            ) from err
-    os.environ.setdefault("RAY_worker_niceness", "0")
-    try:
-        ray.init(address=address, log_to_driver=False, configure_logging=False,
-                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
-    except (ConnectionError, RuntimeError, ValueError) as err:
-        raise ValueError(
-            f"--ray-address {address}: no Ray cluster could be joined there ({err}). Fix: start one with "
-            "`ray start --head` (the address it prints), or drop --ray-address to run on a local instance."
-        ) from err
-    return cluster_resources()
-
-
-def cluster_resources() -> dict[str, Any]:
-    """The connected Ray cluster's alive nodes (address, CPUs, GPUs) and its totals."""
-    import ray
-
-    nodes = [{"address": n["NodeManagerAddress"], "cpus": float(n["Resources"].get("CPU", 0)),
-              "gpus": float(n["Resources"].get("GPU", 0))} for n in ray.nodes() if n.get("Alive")]
-    return {"nodes": nodes, "cpus": sum(n["cpus"] for n in nodes), "gpus": sum(n["gpus"] for n in nodes)}
-
-
 def runner_layout(config: ExploreConfig) -> tuple[int, int, int]:
     """``(env runners, envs per runner, transitions per iteration)`` of a config."""
     runners = int(config.num_env_runners)
@@ -305,6 +239,32 @@ def _row(iteration: int, timesteps: int, t0: float, episodes: list[dict[str, Any
     return row
 
 
+def _node_address(env_runner: Any) -> str:
+    import ray
+
+    return ray.util.get_node_ip_address()
+
+
+def save_checkpoint(algo: Any, out: Path, config: Mapping[str, Any], rows: list[dict[str, float]], metric: str) -> Path:
+    """Write ``<out>/checkpoint/`` (atomically replacing the previous one): RLlib's own checkpoint of
+    the algorithm in ``algorithm/`` (``Algorithm.from_checkpoint``; the learner's modules and
+    optimizer, the reward model with its buffer, normalizers and pi_r, the env runners' connector
+    states) and ``state.pt`` (the options, the progress rows so far and the report's metric)."""
+    import torch
+
+    from semi_gym.checkpoint import CHECKPOINT_FORMAT, checkpoint_dir, swap_in
+
+    final = checkpoint_dir(out)
+    tmp = final.with_name("checkpoint.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    algo.save_to_path(str((tmp / "algorithm").resolve()))
+    torch.save({"format": CHECKPOINT_FORMAT, "config": dict(config), "rows": list(rows), "metric": metric},
+               tmp / "state.pt")
+    swap_in(tmp, final)
+    return final
+
+
 def run(config: ExploreConfig) -> ExploreResult:
     """Train RLlib PPO with ``config.reward`` on ``config.env``; write the SB3 backend's files."""
     try:
@@ -319,6 +279,8 @@ def run(config: ExploreConfig) -> ExploreResult:
     from ray.rllib.core import DEFAULT_MODULE_ID
     from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
 
+    from semi_gym.checkpoint import load_checkpoint
+
     config.validate()
     if config.vec != "dummy":
         raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes. "
@@ -329,7 +291,7 @@ def run(config: ExploreConfig) -> ExploreResult:
     runners, per_runner, rollout = runner_layout(config)
     algo_config = build_algorithm_config(config, obs_space, act_space, meta)
 
-    address = config.ray_address or os.environ.get("RAY_ADDRESS") or None
+    address = ray_address(config.ray_address)
     started = not ray.is_initialized()
     if started and address:
         join_ray(address)
@@ -339,23 +301,37 @@ def run(config: ExploreConfig) -> ExploreResult:
     register_env(ENV_NAME, make_env)
     out = config.out_dir()
     out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "config.json", json.dumps({**dataclasses.asdict(config), "ray_cluster": cluster}, indent=2) + "\n")
     iterations = math.ceil(config.steps / rollout)
     echo(f"semi-explore: RLlib PPO on {config.env} with reward {config.reward!r} for {iterations} iterations of "
          f"{rollout} steps ({runners} env runners x {per_runner} envs x {config.n_steps} steps) on Ray "
          f"{'at ' + address if address else 'started here'}: {len(cluster['nodes'])} node(s), "
          f"{cluster['cpus']:g} CPUs, {cluster['gpus']:g} GPUs; output {out}/")
+    settings = dataclasses.asdict(config)
+    resumed = load_checkpoint(out, settings) if config.resume else None
+    rows: list[dict[str, float]] = []
+    metric = "extrinsic_return"
     algo = algo_config.build_algo()
     bar = None
+    stop = StopOnSignal(echo)
     try:
+        if resumed is not None:
+            algo.restore_from_path(str((resumed["folder"] / "algorithm").resolve()))
+            rows, metric = list(resumed["rows"]), resumed["metric"]
+            echo(f"semi-explore: resumed {out}/ at iteration {len(rows)} (the learner, the reward model and their "
+                 "optimizers from the checkpoint; the env runners start new episodes)")
+        runner_nodes = sorted(set(algo.env_runner_group.foreach_env_runner(_node_address,
+                                                                            local_env_runner=runners == 0)))
+        echo(f"semi-explore: env runners on {', '.join(runner_nodes)}")
+        write_text(out / "config.json", json.dumps({**settings, "ray_cluster": cluster,
+                                                    "env_runner_nodes": runner_nodes}, indent=2) + "\n")
         if config.progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=iterations * rollout, unit="step", desc="semi-explore", dynamic_ncols=True, mininterval=1.0)
-        rows: list[dict[str, float]] = []
-        metric = "extrinsic_return"
-        t0 = time.perf_counter()
-        for it in range(1, iterations + 1):
+            bar = tqdm(total=iterations * rollout, initial=len(rows) * rollout, unit="step", desc="semi-explore",
+                       dynamic_ncols=True, mininterval=1.0)
+        t0 = time.perf_counter() - (rows[-1]["time_s"] if rows else 0.0)
+        stop.__enter__()
+        for it in range(len(rows) + 1, iterations + 1):
             result = algo.train()
             episodes = [s for batch in algo.env_runner_group.foreach_env_runner(_pop_stats) for s in batch]
             if any(e.get("touched") is not None for e in episodes):
@@ -374,13 +350,22 @@ def run(config: ExploreConfig) -> ExploreResult:
             parts = [f"iter {it:3d}", f"steps {timesteps:7d}", f"eps {len(episodes):3d}", f"{metric} {row[metric]:.3f}"]
             parts += [f"{k.split('/', 1)[1]} {v:.3g}" for k, v in row.items() if k.startswith("reward/")]
             echo("  ".join(parts))
+            if stop.signum is not None or (config.checkpoint_every and it % config.checkpoint_every == 0):
+                save_checkpoint(algo, out, settings, rows, metric)
+            if stop.signum is not None:
+                import signal
+
+                raise Interrupted(int(stop.signum), f"{signal.Signals(stop.signum).name} at iteration {it}: checkpoint "
+                                  f"written to {out}/checkpoint. Resume: the same command with --resume.")
+        stop.__exit__()
         files = {"csv": out / "progress.csv", "png": out / "curve.png", "checkpoint": out / "checkpoint",
                  "reward": out / "reward.pt", "config": out / "config.json"}
+        save_checkpoint(algo, out, settings, rows, metric)
         plot_curve(rows, metric, files["png"], title=f"{config.env} - {config.reward} (RLlib)")
-        algo.save_to_path(str(files["checkpoint"].resolve()))
         reward = local_reward_module(algo).reward
         reward.save(files["reward"])
     finally:
+        stop.__exit__()
         if bar is not None:
             bar.close()
         algo.stop()

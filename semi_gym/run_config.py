@@ -186,7 +186,8 @@ def check_out_dir(config: ExploreConfig) -> bool:
     out = config.out_dir()
     saved_path = out / "config.json"
     if config.resume:
-        if (out / "agent.zip").exists() and saved_path.exists():
+        # a finished run: SB3's saves its agent last, RLlib's draws its curve after its last checkpoint
+        if (out / ("agent.zip" if config.backend == "sb3" else "curve.png")).exists() and saved_path.exists():
             return True
         if checkpoint_folder(out) is None:  # its options are checked when the run loads it
             raise ValueError(f"--resume: {checkpoint_dir(out)} holds no checkpoint, so there is nothing to resume. "

@@ -1,4 +1,4 @@
-"""Every local Ray start of the project goes through ``semi_gym.rllib_backend.init_local_ray``, which
+"""Every local Ray start of the project goes through ``semi_gym.ray_cluster.init_local_ray``, which
 advertises a loopback address (its test on a live instance: ``tests/semi_gym/test_rllib_backend.py``).
 
 Checked on the source (``ast``, nothing imported): a ``ray.init(...)`` call anywhere in the

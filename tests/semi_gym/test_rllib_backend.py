@@ -24,12 +24,11 @@ from ray.tune.registry import register_env  # noqa: E402
 
 import semi_envs  # noqa: E402
 from semi_gym.explore import ExploreConfig, main, run_explore  # noqa: E402
+from semi_gym.ray_cluster import LOOPBACK_ADDRESS, init_local_ray  # noqa: E402
 from semi_gym.rllib_backend import (  # noqa: E402
     ENV_NAME,
-    LOOPBACK_ADDRESS,
     PerEnvSeed,
     build_algorithm_config,
-    init_local_ray,
     local_reward_module,
     make_env,
     probe_env,
