@@ -148,10 +148,10 @@ def sampling_rate(args: argparse.Namespace, runners: int, rounds: int = 3) -> fl
     from ray.tune.registry import register_env
 
     from semi_gym.explore import ExploreConfig
+    from semi_gym.ray_cluster import init_local_ray
     from semi_gym.rllib_backend import (
         ENV_NAME,
         build_algorithm_config,
-        init_local_ray,
         make_env,
         probe_env,
     )
@@ -185,10 +185,10 @@ def network_sizes(args: argparse.Namespace) -> dict[str, float]:
     from ray.tune.registry import register_env
 
     from semi_gym.explore import ExploreConfig
+    from semi_gym.ray_cluster import init_local_ray
     from semi_gym.rllib_backend import (
         ENV_NAME,
         build_algorithm_config,
-        init_local_ray,
         local_reward_module,
         make_env,
         probe_env,

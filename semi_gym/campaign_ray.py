@@ -281,6 +281,9 @@ def execute_on_ray(campaign: Campaign, address: str, echo: Any = print, poll_s: 
                     del tasks[gen]
                     if task.exit == 0:
                         (out / "error.log").unlink(missing_ok=True)
+                        result = json.loads((out / "result.json").read_text())
+                        result["ray"] = {"address": address, "node": task.node, "attempts": task.attempt}
+                        write_text(out / "result.json", json.dumps(result, indent=2) + "\n")
                         echo(f"[{task.run.run_id}] finished on {task.node}")
                     else:
                         tail = (out / "error.log").read_text().strip().splitlines()[-3:] if (out / "error.log").exists() else []

@@ -16,8 +16,9 @@ clip 0.2, value-loss weight 0.5, no value clipping, global gradient-norm clip 0.
 
 Files written to ``--out``, as the SB3 backend's: ``progress.csv`` (same columns; the ``train/``
 columns are RLlib's loss names), ``curve.png``, ``config.json``, ``reward.pt`` (the reward model,
-``semi_reward.IntrinsicReward.load``), and ``checkpoint/`` (``Algorithm.from_checkpoint``; it holds
-the reward model, its normalizers and pi_r too).
+``semi_reward.IntrinsicReward.load``), and ``checkpoint/`` (its ``algorithm/`` for ``Algorithm.from_checkpoint``,
+holding the reward model, its normalizers and pi_r too; written every ``--checkpoint-every``
+iterations and at the end; ``--resume`` continues from it: :func:`save_checkpoint`).
 
 Envs: every id that ``gym.make`` builds after ``import semi_envs`` (all ``SEMI/`` ids, ALE ids with
 ale-py), registered for RLlib with :func:`ray.tune.registry.register_env` under :data:`ENV_NAME`

@@ -1,7 +1,7 @@
 """Beyond one machine: ``semi-explore --backend rllib --ray-address`` and ``semi-explore campaign
 --ray-address`` on Ray clusters that the tests start themselves on loopback (a head at 127.0.0.2,
 worker nodes at 127.0.0.3 and 127.0.0.4, one CPU each) and tear down by their process groups
-(:mod:`ray_nodes`), never by ``ray stop``. A local instance started afterwards (``init_local_ray``)
+(:mod:`semi_gym.loopback_cluster`), never by ``ray stop``. A local instance started afterwards (``init_local_ray``)
 is a new one, not the cluster: a test checks it."""
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ pytest.importorskip("ray.rllib")
 pytestmark = pytest.mark.rllib
 
 import torch  # noqa: E402
-from ray_nodes import Node, cluster_env, forget_cluster, free_port, wait_for_nodes  # noqa: E402
 
+from semi_gym.loopback_cluster import LoopbackCluster, free_port  # noqa: E402
 from semi_gym.ray_cluster import LOOPBACK_ADDRESS  # noqa: E402
 
 WORKER_A, WORKER_B = "127.0.0.3", "127.0.0.4"
@@ -47,33 +47,9 @@ rewards = ["icm", "rnd"]
 """
 
 
-class Cluster:
-    def __init__(self, tmp: Path, head_cpus: int, workers: tuple[str, ...]) -> None:
-        self.env = cluster_env()
-        port = free_port()
-        self.address = f"{LOOPBACK_ADDRESS}:{port}"
-        self.head = Node(self.env, tmp / "head.log", LOOPBACK_ADDRESS, head_cpus, head_port=port)
-        self.nodes = [self.head]
-        try:
-            wait_for_nodes(self.address, self.env, 1, self.nodes)
-            self.workers = {}
-            for ip in workers:  # one at a time: nodes that start together can race for the same free port
-                self.workers[ip] = Node(self.env, tmp / f"node-{ip}.log", ip, 1, address=self.address)
-                self.nodes.append(self.workers[ip])
-                wait_for_nodes(self.address, self.env, len(self.nodes), self.nodes)
-        except BaseException:
-            self.stop()
-            raise
-
-    def stop(self) -> None:
-        for node in reversed(self.nodes):
-            node.stop()
-        forget_cluster(self.address)
-
-
 @pytest.fixture
 def head(tmp_path):
-    cluster = Cluster(tmp_path, head_cpus=2, workers=())
+    cluster = LoopbackCluster(tmp_path, head_cpus=2, workers=())
     yield cluster
     cluster.stop()
 
@@ -81,12 +57,12 @@ def head(tmp_path):
 @pytest.fixture
 def two_workers(tmp_path):
     """A head without CPUs and two worker nodes of one CPU: every task and env runner goes to a worker."""
-    cluster = Cluster(tmp_path, head_cpus=0, workers=(WORKER_A, WORKER_B))
+    cluster = LoopbackCluster(tmp_path, head_cpus=0, workers=(WORKER_A, WORKER_B))
     yield cluster
     cluster.stop()
 
 
-def _explore(cluster: Cluster, out: Path, *extra: str) -> subprocess.CompletedProcess:
+def _explore(cluster: LoopbackCluster, out: Path, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "semi_gym.explore", "--backend", "rllib", "--ray-address",
                            cluster.address, *SMALL, *extra, "--out", str(out)], env=cluster.env, capture_output=True,
                           text=True, timeout=600)
@@ -139,7 +115,7 @@ def _policy(run: Path) -> dict[str, torch.Tensor]:
         return torch.load(io.BytesIO(zf.read("policy.pth")), weights_only=True)
 
 
-def _start_campaign(cluster: Cluster, path: Path, out: Path) -> subprocess.Popen:
+def _start_campaign(cluster: LoopbackCluster, path: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "semi_gym", "campaign", str(path), "--out", str(out),
                              "--ray-address", cluster.address], env=cluster.env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
@@ -195,7 +171,9 @@ def test_a_campaign_over_the_cluster_survives_a_lost_node_bit_for_bit(two_worker
         assert _rows(run) == _rows(twin) and len(_rows(run)) == 10
         a, b = _policy(run), _policy(twin)
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-        assert json.loads((run / "result.json").read_text())["config"]["out"] == str(run)
+        result = json.loads((run / "result.json").read_text())
+        assert result["config"]["out"] == str(run) and result["ray"]["node"] in (WORKER_A, WORKER_B)
+    assert sum(json.loads((r / "result.json").read_text())["ray"]["attempts"] == 2 for r in runs) >= 1
 
 
 def test_an_rllib_run_resumes_on_another_node_and_ctrl_c_leaves_the_campaign_resumable(two_workers, tmp_path):

@@ -8,9 +8,11 @@ import csv
 import importlib.util
 import json
 import math
+import os
 
 import numpy as np
 import pytest
+import torch
 
 pytest.importorskip("ray.rllib")
 pytestmark = pytest.mark.rllib
@@ -160,3 +162,56 @@ def test_checkpoint_restores_the_reward_model(tmp_path):
             restored.stop()
     finally:
         algo.stop()
+
+
+def test_a_stopped_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    """SIGINT after iteration 1: the run checkpoints and stops; ``resume`` restores the learner and the
+    reward model exactly (their states equal the saved ones) and goes on to the run's end."""
+    import signal
+
+    import semi_gym.rllib_backend as backend
+    from semi_gym.run_config import Interrupted
+
+    def small(out):
+        return _small("SEMI/Paddle-AV-v0", num_env_runners=0, n_steps=32, steps=3 * 2 * 32, checkpoint_every=2,
+                      resume=True, out=str(out))
+
+    calls = []
+    reward_values = backend._reward_values
+
+    def stop_after_first(algo):
+        calls.append(1)
+        if len(calls) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+        return reward_values(algo)
+
+    monkeypatch.setattr(backend, "_reward_values", stop_after_first)
+    with pytest.raises(Interrupted, match="iteration 1: checkpoint"):
+        run_explore(small(tmp_path))
+    monkeypatch.setattr(backend, "_reward_values", reward_values)
+    saved = torch.load(tmp_path / "checkpoint" / "state.pt", weights_only=False)
+    assert len(saved["rows"]) == 1 and not (tmp_path / "curve.png").exists()
+
+    config = small(tmp_path)
+    algo = build_algorithm_config(config, *probe_env(config)).build_algo()
+    try:
+        algo.restore_from_path(str(tmp_path / "checkpoint" / "algorithm"))
+        restored = local_reward_module(algo)
+        reference = Algorithm.from_checkpoint(str(tmp_path / "checkpoint" / "algorithm"))
+        try:
+            a, b = restored.state(), local_reward_module(reference).state()
+            assert a["counters"] == b["counters"] and a["counters"]["num_transitions"] == 64
+            pa, pb = (x.learner_group._learner.module[DEFAULT_MODULE_ID].unwrapped().state_dict()
+                      for x in (algo, reference))
+            assert all(torch.equal(pa[k], pb[k]) for k in pa)
+        finally:
+            reference.stop()
+    finally:
+        algo.stop()
+
+    result = run_explore(small(tmp_path))
+    rows = _rows(tmp_path / "progress.csv")
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3]
+    assert float(rows[0]["reward/total"]) == pytest.approx(saved["rows"][0]["reward/total"])
+    assert int(float(rows[-1]["timesteps"])) >= 192 and (tmp_path / "curve.png").exists()
+    assert result.reward.num_observed > 64

@@ -1,9 +1,18 @@
-"""Ray nodes that a test starts itself, on loopback addresses, and stops by their own process group.
+"""A Ray cluster of several nodes on this machine's loopback addresses: ``--ray-address`` without a
+second machine, for trying it, for the tests and for the campaign benchmark.
 
-Never ``ray stop``: that would end every Ray process on the machine, other tests' and users' too.
-Every process of a test cluster (nodes and drivers) gets :func:`cluster_env`: Ray 2.60 wants token
-authentication for a driver that joins a cluster it did not start, and a token of the test's own
-keeps the test from depending on ``~/.ray/auth_token``.
+Each node is a ``ray start --block`` process in a session of its own, with ports of its own (Ray's
+servers listen on every interface, so nodes on one machine must not share them), and is stopped by
+its process group; never ``ray stop``, which ends every Ray process on the machine. Every process
+of the cluster, nodes and drivers, runs with :func:`cluster_env`: Ray 2.60 wants token
+authentication for a driver that joins a cluster it did not start, and a token of the cluster's own
+keeps it from depending on ``~/.ray/auth_token``.
+
+Example (needs Ray; not run as a doctest, it starts processes):
+
+    with LoopbackCluster(Path("/tmp/c"), head_cpus=0, workers=("127.0.0.3", "127.0.0.4")) as cluster:
+        subprocess.run(["semi-explore", "campaign", "FILE.toml", "--ray-address", cluster.address],
+                       env=cluster.env)
 """
 
 from __future__ import annotations
@@ -20,16 +29,20 @@ from pathlib import Path
 
 from semi_gym.ray_cluster import LOOPBACK_ADDRESS
 
+__all__ = ["LoopbackCluster", "Node", "alive_nodes", "cluster_env", "free_port", "wait_for_nodes"]
+
 RAY = str(Path(sys.executable).parent / "ray")
 
 
 def free_port(host: str = LOOPBACK_ADDRESS) -> int:
+    """A TCP port that nothing listens on now."""
     with socket.socket() as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
 
 
 def cluster_env() -> dict[str, str]:
+    """This process's environment with a fresh auth token, headless MuJoCo and Ray's workers at normal priority."""
     return {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(16),
             "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "RAY_worker_niceness": "0"}
 
@@ -76,6 +89,7 @@ def alive_nodes(address: str, env: dict[str, str]) -> int:
 
 
 def wait_for_nodes(address: str, env: dict[str, str], count: int, nodes: list[Node], timeout_s: float = 180) -> None:
+    """Wait until ``count`` nodes are active (``AssertionError`` with a node's log if one exits first)."""
     deadline = time.monotonic() + timeout_s
     while alive_nodes(address, env) < count:
         for node in nodes:
@@ -84,8 +98,39 @@ def wait_for_nodes(address: str, env: dict[str, str], count: int, nodes: list[No
         time.sleep(2)
 
 
-def forget_cluster(address: str) -> None:
-    """``ray start`` leaves its address for later ``ray.init()`` calls to find; it names a dead cluster now."""
-    current = Path(tempfile.gettempdir()) / "ray" / "ray_current_cluster"
-    if current.exists() and current.read_text().strip() == address:
-        current.unlink()
+class LoopbackCluster:
+    """A head at :data:`LOOPBACK_ADDRESS` with ``head_cpus`` CPUs and one worker node of one CPU at
+    each address of ``workers`` (e.g. ``127.0.0.3``), started one at a time (nodes that start
+    together can race for the same free port); a context manager that stops them all."""
+
+    def __init__(self, logs: Path, head_cpus: int = 1, workers: tuple[str, ...] = ()) -> None:
+        logs.mkdir(parents=True, exist_ok=True)
+        self.env = cluster_env()
+        port = free_port()
+        self.address = f"{LOOPBACK_ADDRESS}:{port}"
+        self.head = Node(self.env, logs / "head.log", LOOPBACK_ADDRESS, head_cpus, head_port=port)
+        self.nodes = [self.head]
+        self.workers: dict[str, Node] = {}
+        try:
+            wait_for_nodes(self.address, self.env, 1, self.nodes)
+            for ip in workers:
+                self.workers[ip] = Node(self.env, logs / f"node-{ip}.log", ip, 1, address=self.address)
+                self.nodes.append(self.workers[ip])
+                wait_for_nodes(self.address, self.env, len(self.nodes), self.nodes)
+        except BaseException:
+            self.stop()
+            raise
+
+    def stop(self) -> None:
+        """Stop every node, then forget the address ``ray start`` left for later ``ray.init()`` calls."""
+        for node in reversed(self.nodes):
+            node.stop()
+        current = Path(tempfile.gettempdir()) / "ray" / "ray_current_cluster"
+        if current.exists() and current.read_text().strip() == self.address:
+            current.unlink()
+
+    def __enter__(self) -> LoopbackCluster:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
