@@ -401,6 +401,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
     write_csv(files["runs"], all_rows)
 
     summary_rows: list[dict[str, Any]] = []
+    all_stats: dict[str, Any] = {}
     lines = [f"# Campaign `{campaign.name}`", "", campaign.description, "",
              f"Command: `semi-explore campaign {campaign.path}`; {sum(len(v) for v in done.values())} of "
              f"{len(campaign.runs)} runs finished. `-`: undefined (no episode ended, or the reward has no such "
@@ -462,12 +463,36 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
         plt.close(fig)
         files[f"png:{group}:{env}"] = png
         lines += ["", f"![{group} {env}]({png.name})", ""]
+        lines += _stats_section(group, env, {rw: done.get((group, env, rw), []) for rw in rewards}, metric, all_stats)
+    if all_stats:
+        files["stats"] = root / "stats.json"
+        write_text(files["stats"], json.dumps(all_stats, indent=2, default=float) + "\n")
     versions = next((res["versions"] for v in done.values() for _, _, res in v), _versions())
     lines += ["Versions and machine: " + ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
     write_text(files["report"], "\n".join(lines))
     write_csv(files["summary"], summary_rows)
     echo(f"campaign {campaign.name}: wrote {', '.join(str(p) for p in files.values())}")
     return files
+
+
+def _stats_section(group: str, env: str, runs: Mapping[str, list[tuple[int, list[dict[str, float]], Any]]], metric: str,
+                   all_stats: dict[str, Any]) -> list[str]:
+    """The group's statistics (:mod:`semi_gym.campaign_stats`) as report lines; kept in ``all_stats``."""
+    finished_runs = {rw: [{"rate": np.array([r.get(metric, math.nan) for r in rows], float),
+                           "episodes": np.array([r.get("episodes", math.nan) for r in rows], float)
+                           if metric == "interaction_rate" else None} for _, rows, _ in seeds]
+                     for rw, seeds in runs.items() if seeds}
+    if len(finished_runs) < 2:
+        return []
+    reference = "semi-pa" if "semi-pa" in finished_runs else next(iter(finished_runs))
+    try:
+        from semi_gym.campaign_stats import campaign_stats, stats_lines
+
+        stats = campaign_stats(finished_runs, reference=reference)
+    except ImportError:
+        return ["The statistics (IQM, CIs, tests) need rliable: pip install 'semi-gym[stats]'.", ""]
+    all_stats[f"{group}/{env}"] = stats
+    return [f"### Statistics: {group}, `{env}`", "", *stats_lines(stats, metric)]
 
 
 def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]], metric: str, label: str) -> None:

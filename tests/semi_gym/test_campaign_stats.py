@@ -1,0 +1,73 @@
+"""The campaign report's statistics: values on runs whose answer is known, and the report section."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("rliable")
+
+from semi_gym.campaign_stats import (  # noqa: E402
+    campaign_stats,
+    run_scores,
+    seeds_for_power,
+    settling_window,
+    stats_lines,
+)
+
+
+def _runs(rates: list[list[float]], episodes: float = 10.0) -> list[dict[str, np.ndarray]]:
+    return [{"rate": np.asarray(r, float), "episodes": np.full(len(r), episodes)} for r in rates]
+
+
+def test_run_scores_weigh_iterations_by_their_episodes_and_skip_empty_ones():
+    rate = np.array([0.0, 1.0, math.nan, 0.5])
+    scores = run_scores(rate, np.array([3.0, 1.0, 0.0, 4.0]))
+    assert scores["all"] == pytest.approx((0 * 3 + 1 * 1 + 0.5 * 4) / 8)
+    assert scores["last_quarter"] == pytest.approx(0.5)
+    assert run_scores(rate, None)["all"] == pytest.approx(0.5)
+
+
+def test_a_clear_gap_is_found_and_equal_rows_are_not():
+    runs = {"semi-pa": _runs([[0.40] * 16, [0.42] * 16, [0.44] * 16]),
+            "random": _runs([[0.10] * 16, [0.12] * 16, [0.14] * 16]),
+            "twin": _runs([[0.40] * 16, [0.42] * 16, [0.44] * 16])}
+    stats = campaign_stats(runs, reps=300)
+    gap = stats["versus"]["random"]["all"]
+    assert gap["difference"] == pytest.approx(0.30)
+    assert gap["welch_p"] < 1e-3 and gap["difference_ci"][0] > 0.2
+    assert gap["probability_of_improvement"] == 1.0 and gap["seeds_for_80_power"] == 2
+    same = stats["versus"]["twin"]["all"]
+    assert same["difference"] == pytest.approx(0.0) and same["probability_of_improvement"] == pytest.approx(0.5)
+    assert same["seeds_for_80_power"] is None
+    row = stats["rows"]["random"]["all"]
+    assert row["mean"] == pytest.approx(0.12) and row["iqm_ci"][0] <= 0.12 <= row["iqm_ci"][1]
+    assert row["episodes"] == 480 and row["episode_ci"][0] < 0.12 < row["episode_ci"][1]
+    text = "\n".join(stats_lines(stats, "interaction_rate"))
+    assert "| random | 3 | 0.120 / 0.120 |" in text and "P(semi-pa > row)" in text
+
+
+def test_power_agrees_with_the_textbook_figure():
+    # a gap of one std per row: about 17 seeds per row at alpha 0.05 and 80 % power
+    assert seeds_for_power(1.0, 1.0, 1.0) in (17, 18)
+    assert seeds_for_power(0.5, 1.0, 1.0) > seeds_for_power(1.0, 1.0, 1.0)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.floats(0.2, 2.0), st.floats(0.1, 1.0), st.floats(0.1, 1.0))
+def test_power_falls_with_the_gap_and_rises_with_the_spread(diff, sd_a, sd_b):
+    n = seeds_for_power(diff, sd_a, sd_b)
+    assert n is not None and n >= 2
+    assert seeds_for_power(diff * 2, sd_a, sd_b) <= n <= seeds_for_power(diff, sd_a * 2, sd_b * 2)
+
+
+def test_the_rank_order_settles_where_the_rows_stop_crossing():
+    a = [0.1] * 8 + [0.5] * 24  # below b in window 1, above from window 2 on
+    b = [0.3] * 32
+    assert settling_window({"a": _runs([a]), "b": _runs([b])}) == (2, 4)
+    assert settling_window({"a": _runs([[0.5] * 32]), "b": _runs([b])}) == (1, 4)
+    assert settling_window({"a": _runs([[0.5] * 7])}) is None
