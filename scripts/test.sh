@@ -9,7 +9,7 @@ if [ "${SEMI_RLLIB:-0}" = "1" ]; then
   # RLlib tests (about 3 min in one process; the RLlib tests start a local Ray instance of 2 CPUs).
   SEMI_RLLIB=1 bash scripts/install.sh
   exec "${SEMI_RLLIB_VENV:-.venv-rllib}/bin/python" -m pytest -p no:cacheprovider \
-    tests/semi_envs/test_envs.py tests/semi_reward/test_reward_core.py tests/semi_reward/test_reward_wrappers.py \
+    tests/semi_envs/test_envs.py tests/semi_reward/test_reward_core.py tests/semi_reward/wrappers/test_reward_wrappers.py \
     tests/semi_reward/rllib tests/semi_gym/test_rllib_backend.py tests/semi_gym/test_ray_cluster.py "$@"
 fi
 bash scripts/install.sh

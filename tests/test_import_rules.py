@@ -278,3 +278,23 @@ def test_no_private_name_crosses_a_module_boundary():
                     bad += [f"{path.relative_to(ROOT)}:{node.lineno} imports {a.name} from {node.module}"
                             for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
     assert not bad, "\n".join(bad)
+
+
+def test_the_test_folders_mirror_the_packages():
+    """``tests/<package>/<sub>/`` exists only where ``<package>/<sub>/`` does: a test sits beside the
+    modules it tests, in the same folder structure."""
+    root = Path(__file__).resolve().parent
+    repo = root.parent
+    folders = [p for p in root.rglob("*") if p.is_dir() and p.name != "__pycache__" and p.relative_to(root).parts[0].startswith("semi_")]
+    assert folders, "no test folders found"
+    orphans = [str(p.relative_to(root)) for p in folders if not (repo / p.relative_to(root)).is_dir()]
+    assert not orphans, f"test folders without a package folder of the same path: {orphans}"
+    modules = [m for package in ("semi_envs", "semi_reward", "semi_gym") for m in (repo / package).rglob("*.py")]
+    stems = [m.stem for m in modules]
+    for module in modules:
+        if stems.count(module.stem) > 1 or module.stem.startswith("_"):
+            continue  # a name several modules share (envs, game): the test's folder says which
+        rel = module.relative_to(repo)
+        twin = root / rel.parent / f"test_{module.stem}.py"
+        for found in root.rglob(f"test_{module.stem}.py"):
+            assert found == twin, f"tests of {rel} belong in {twin.relative_to(repo)}, not {found.relative_to(repo)}"
