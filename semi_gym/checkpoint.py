@@ -53,7 +53,7 @@ def checkpoint_dir(out: Path) -> Path:
 
 
 #: Options that say how a run is watched or where it goes, not what it computes.
-_NOT_THE_RUN = frozenset({"out", "progress", "verbose", "resume", "overwrite", "tensorboard"})
+_NOT_THE_RUN = frozenset({"out", "progress", "verbose", "resume", "overwrite", "tensorboard", "video"})
 
 
 def differing_options(saved: Mapping[str, Any], config: Mapping[str, Any]) -> list[str]:

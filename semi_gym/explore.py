@@ -217,6 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="torch threads in this process (1 avoids oversubscription with envs on the same cores)")
     p.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every,
                    help="write a checkpoint every N iterations into <out>/checkpoint (0: none)")
+    p.add_argument("--video", action="store_true",
+                   help="at the end, write <out>/reward_video.mp4: an episode of the trained agent above its reward's "
+                   "components (needs ffmpeg)")
     p.add_argument("--resume", action="store_true",
                    help="continue from <out>/checkpoint when there is one (the run finishes as it would have uninterrupted)")
     p.add_argument("--overwrite", action="store_true",

@@ -90,6 +90,8 @@ class ExploreConfig:
     verbose: int = 1
     threads: int = 1
     checkpoint_every: int = 0
+    # a reward video of one episode of the trained agent at the end (semi_gym.reward_video)
+    video: bool = False
     resume: bool = False
     overwrite: bool = False
 
@@ -123,6 +125,10 @@ class ExploreConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(self, name)}.")
         if self.intrinsic_coef < 0 or self.extrinsic_coef < 0:
             raise ValueError("--intrinsic-coef and --extrinsic-coef must be >= 0 (0 switches a term off).")
+        if self.video and (self.reward in NO_LEARNED_REWARD or self.backend != "sb3"):
+            raise ValueError("--video draws the run's reward over an episode of its agent: it needs a learned "
+                             "--reward and the SB3 backend. Fix: drop --video, or draw one later with semi-record "
+                             "--reward <out>/reward.pt --agent <out>/agent.zip.")
         if self.checkpoint_every < 0:
             raise ValueError(f"--checkpoint-every must be >= 0 iterations (0: none), got {self.checkpoint_every}.")
         if self.intrinsic_coef == 0 and self.extrinsic_coef == 0 and self.reward not in NO_LEARNED_REWARD:

@@ -12,9 +12,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 from typing import Any
 
-from semi_gym.envs import env_metadata, make_vec_env
+from semi_gym.envs import checked_make, env_metadata, make_vec_env
 from semi_gym.outputs import plot_curve, replaced, write_csv, write_text
 from semi_gym.run_config import (
     ExploreConfig,
@@ -175,9 +176,27 @@ def run(config: ExploreConfig) -> ExploreResult:
         files["reward"] = out / "reward.pt"
         wrapped.save(files["reward"])
     wrapped.close()
+    if config.video:
+        files["video"] = _reward_video(config, model, reward, out)
     echo(f"wrote {', '.join(str(p) for p in files.values())}")
     return ExploreResult(rows=rows, metric=exploration.metric, out_dir=out, files=files, model=model, reward=reward)
 
+
+
+def _reward_video(config: ExploreConfig, model: Any, reward: Any, out: Path) -> Path:
+    """One episode of the trained agent (a seed no training env had) above its reward's components."""
+    import gymnasium as gym
+
+    from semi_gym.reward_video import play_and_score, write_reward_video
+
+    env = checked_make(config.env, config.env_kwargs, lambda: gym.make(config.env, **config.env_kwargs))
+    try:
+        episode = play_and_score(env, reward, lambda obs: model.predict(obs, deterministic=False)[0], steps=500,
+                                 seed=config.seed + 10_000)
+    finally:
+        env.close()
+    return write_reward_video(out / "reward_video", episode,
+                              title=f"{config.env}  reward {config.reward}  agent after {model.num_timesteps} steps")
 
 
 def zero_value_head(model: Any) -> None:

@@ -77,8 +77,12 @@ _REGISTRY: dict[str, _Entry] = {
     "icm-random": _Entry("semi_reward.rewards.icm:ICM", {"random_features": True}, 1, "curiosity on random features, Burda et al. 2018"),
     "disagreement": _Entry("semi_reward.rewards.disagreement:Disagreement", {}, 1, "ensemble disagreement, Pathak et al. 2019"),
     "rnd": _Entry("semi_reward.rewards.rnd:RND", {}, 1, "random network distillation, Burda et al. 2018"),
+    "she": _Entry("semi_reward.rewards.see_hear_explore:SeeHearExplore", {}, 2,
+                  "See, Hear, Explore: audio-visual association, Dean et al. 2020"),
+    "she-prediction": _Entry("semi_reward.rewards.see_hear_explore:SeeHearExplore", {"variant": "prediction"}, 2,
+                             "See, Hear, Explore's audio-prediction variant, Dean et al. 2020"),
 }
-_ALIASES: dict[str, str] = {"semi": "semi-pa", "curiosity": "icm"}
+_ALIASES: dict[str, str] = {"semi": "semi-pa", "curiosity": "icm", "see-hear-explore": "she"}
 _BUILTIN = frozenset(_REGISTRY) | frozenset(_ALIASES)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_\-]*$")

@@ -213,6 +213,11 @@ class SavedState:
             if isinstance(keys, Mapping):
                 have = {k: observation_space.spaces.get(k) for k in keys} if isinstance(observation_space, spaces.Dict) else {}
                 check_saved_spaces(keys, have, what)
+        return cls.from_state(state, device, what=what)
+
+    @classmethod
+    def from_state(cls, state: Mapping, device: str | torch.device | None = None, *, what: str = "the state") -> Self:
+        """Rebuild a reward from a saved state (a file's, or the one inside a wrapper's file)."""
         obj = rebuild_reward(state, cls, device, what=what)
         obj.check_state_dict(state, what)
         obj.load_state_dict(state)

@@ -135,6 +135,7 @@ def _run_dirs(out: Path) -> list[Path]:
     return sorted(p.parent for p in out.glob("g/*/*/s*/result.json"))
 
 
+@pytest.mark.slow  # 2-3 min each: SEMI_RLLIB=1 bash scripts/test.sh -m slow tests/semi_gym/test_ray_cluster.py
 def test_a_campaign_over_the_cluster_survives_a_lost_node_bit_for_bit(two_workers, tmp_path):
     path = tmp_path / "cluster.toml"
     path.write_text(CAMPAIGN)
@@ -176,6 +177,7 @@ def test_a_campaign_over_the_cluster_survives_a_lost_node_bit_for_bit(two_worker
     assert sum(json.loads((r / "result.json").read_text())["ray"]["attempts"] == 2 for r in runs) >= 1
 
 
+@pytest.mark.slow  # 2-3 min each: SEMI_RLLIB=1 bash scripts/test.sh -m slow tests/semi_gym/test_ray_cluster.py
 def test_an_rllib_run_resumes_on_another_node_and_ctrl_c_leaves_the_campaign_resumable(two_workers, tmp_path):
     path = tmp_path / "rllib.toml"
     path.write_text(CAMPAIGN.replace("seeds = [0, 1]", "seeds = [0]").replace('rewards = ["icm", "rnd"]', 'rewards = ["semi-pa"]')
