@@ -136,7 +136,7 @@ def test_pi_r_is_the_lagged_policy(learner):
     assert torch.equal(next(module._lagged.pi.parameters()), next(policy.pi.parameters()))
 
 
-@pytest.mark.parametrize("reward", ["semi-pa", "rnd"])
+@pytest.mark.parametrize("reward", ["semi-pa", "rnd", "she"])
 def test_state_restores_the_same_rewards(reward):
     a = _config(IntrinsicRewardPPOLearner, reward=reward).build_learner()
     _run_pipeline(a, _episodes(seed=5))
