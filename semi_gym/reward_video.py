@@ -101,7 +101,7 @@ def play_and_score(env: gym.Env, reward: Any, policy: Callable[[dict[str, np.nda
         obs, _, terminated, truncated, info = env.step(action)
         observations.append(obs)
         actions.append(np.asarray(action))
-        single = {k: [v] for k, v in info.items() if k in ("interaction", "episode_interaction", "incongruent")}
+        single = {k: [v] for k, v in info.items() if k in ("interaction", "incongruent")}
         if "events" in info:
             single["events"] = [info["events"]]
         record_flags(flags, single, t, steps, 1)
