@@ -79,6 +79,7 @@ OUR_CONFIGS: dict[str, tuple[str, dict[str, Any], bool]] = {
     "icm-random": ("icm-random", {}, False),
     "disagreement": ("disagreement", {}, False),
     "rnd": ("rnd", {}, False),
+    "she": ("she", {}, False),
     "icm [image]": ("icm", {}, True),
     "disagreement [image]": ("disagreement", {}, True),
     "rnd [image]": ("rnd", {}, True),
