@@ -81,8 +81,11 @@ _REGISTRY: dict[str, _Entry] = {
                   "See, Hear, Explore: audio-visual association, Dean et al. 2020"),
     "she-prediction": _Entry("semi_reward.rewards.see_hear_explore:SeeHearExplore", {"variant": "prediction"}, 2,
                              "See, Hear, Explore's audio-prediction variant, Dean et al. 2020"),
+    "noisy-agents": _Entry("semi_reward.rewards.noisy_agents:NoisyAgents", {}, 2,
+                           "Noisy Agents: surprise at the next sound's event class, Gan et al. 2020"),
 }
-_ALIASES: dict[str, str] = {"semi": "semi-pa", "curiosity": "icm", "see-hear-explore": "she"}
+_ALIASES: dict[str, str] = {"semi": "semi-pa", "curiosity": "icm", "see-hear-explore": "she",
+                            "auditory-events": "noisy-agents"}
 _BUILTIN = frozenset(_REGISTRY) | frozenset(_ALIASES)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_\-]*$")

@@ -21,7 +21,7 @@ from semi_reward import (
 )
 from semi_reward.fused import FusedRound
 
-SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm", "she", "she-prediction"]
+SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm", "she", "she-prediction", "noisy-agents"]
 N_ENVS = 4
 #: replay training every 8 transitions; "new": one minibatch of the step's 4 transitions per step,
 #: the schedule on which the fused path applies

@@ -87,7 +87,7 @@ def test_valid_mixing_still_works():
 
 
 # ----------------------------------------------------------------------------- malformed batches
-@pytest.mark.parametrize("name", ["semi", "rnd", "icm", "disagreement", "she"])
+@pytest.mark.parametrize("name", ["semi", "rnd", "icm", "disagreement", "she", "noisy-agents"])
 def test_score_checks_every_field_passed(name):
     env = grid_env()
     reward = make_reward(name, env.observation_space, env.action_space, **SMALL)

@@ -48,9 +48,13 @@ def _episodes(seed: int = 0) -> list[SingleAgentEpisode]:
     return [_episode(rng, 20, terminated=True), _episode(rng, 12)]
 
 
+#: rewards that need other settings at this test's size (Noisy Agents clusters after 16 sounded steps)
+OWN_KWARGS = {"noisy-agents": {"clusters": 2, "cluster_steps": 16}}
+
+
 def _config(learner_class: type, reward: str = "semi-pa", **spec_kwargs) -> PPOConfig:
-    spec = multisensory_module_spec(SPACE, ACTIONS, reward=reward, feature_dim=16, reward_kwargs=SMALL,
-                                    sync_every=64, **spec_kwargs)
+    spec = multisensory_module_spec(SPACE, ACTIONS, reward=reward, feature_dim=16,
+                                    reward_kwargs={**SMALL, **OWN_KWARGS.get(reward, {})}, sync_every=64, **spec_kwargs)
     return (PPOConfig().environment(observation_space=SPACE, action_space=ACTIONS)
             .rl_module(rl_module_spec=spec).learners(learner_class=learner_class)
             .training(train_batch_size_per_learner=32, minibatch_size=16, num_epochs=1))
@@ -136,7 +140,7 @@ def test_pi_r_is_the_lagged_policy(learner):
     assert torch.equal(next(module._lagged.pi.parameters()), next(policy.pi.parameters()))
 
 
-@pytest.mark.parametrize("reward", ["semi-pa", "rnd", "she"])
+@pytest.mark.parametrize("reward", ["semi-pa", "rnd", "she", "noisy-agents"])
 def test_state_restores_the_same_rewards(reward):
     a = _config(IntrinsicRewardPPOLearner, reward=reward).build_learner()
     _run_pipeline(a, _episodes(seed=5))

@@ -61,7 +61,7 @@ def _run(spec: str, deferred: bool, iterations: int = 3, extrinsic_coef: float =
     return keep.rollouts, reward, logger
 
 
-@pytest.mark.parametrize("spec", ["rnd", "icm", "disagreement", "rnd+icm", "semi-p", "semi-pa", "she", "semi-pa+she"])
+@pytest.mark.parametrize("spec", ["rnd", "icm", "disagreement", "rnd+icm", "semi-p", "semi-pa", "she", "semi-pa+she", "noisy-agents"])
 def test_the_rollout_buffer_gets_the_per_step_rewards_returns_and_advantages(spec):
     """semi-pa: the agent's policy as pi_r, copied every 128 steps (every second rollout of 64)."""
     step, step_reward, step_log = _run(spec, deferred=False)
