@@ -51,7 +51,7 @@ from torch import nn
 from semi_reward.base import IntrinsicReward
 from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_features
 from semi_reward.nets.layers import mlp
-from semi_reward.rewards.see_hear_explore import audio_features
+from semi_reward.rewards.see_hear_explore import audio_features, audio_visual_keys
 from semi_reward.validation import require_int
 
 __all__ = ["NoisyAgents", "kmeans"]
@@ -113,14 +113,7 @@ class NoisyAgents(IntrinsicReward):
         if not (np.isfinite(silence) and silence >= 0):
             raise ValueError(f"silence must be a finite number >= 0, got {silence!r}")
         super().__init__(observation_space, action_space, **kwargs)
-        self.audio_keys = [k for k, kind in self.modalities.items() if kind == "audio"]
-        self.visual_keys = [k for k, kind in self.modalities.items() if kind in ("image", "depth")]
-        if not self.audio_keys or not self.visual_keys:
-            raise ValueError(
-                f"Noisy Agents needs an audio key and an image or depth key; this env's modalities are "
-                f"{dict(self.modalities)}. Fix: use an audio-visual env (the arcade, ALE-AV, ViZDoom or Fetch "
-                "RGBDA ids), or name the keys' kinds with modalities={...}."
-            )
+        self.audio_keys, self.visual_keys = audio_visual_keys(self.modalities, "Noisy Agents")
         if int(cluster_steps) < int(clusters):
             raise ValueError(f"cluster_steps ({cluster_steps}) must be at least clusters ({clusters}): K-means "
                              "needs a sounded step per cluster.")

@@ -57,7 +57,7 @@ from semi_reward.nets.baseline_encoders import build_baseline_encoder, fused_fea
 from semi_reward.nets.layers import mlp
 from semi_reward.validation import require_int
 
-__all__ = ["VARIANTS", "SeeHearExplore", "audio_features"]
+__all__ = ["VARIANTS", "SeeHearExplore", "audio_features", "audio_visual_keys"]
 
 #: ``variant`` values: the discriminator's surprise, or the audio forward model's error
 VARIANTS = ("discriminator", "prediction")
@@ -80,6 +80,20 @@ def audio_features(audio: torch.Tensor, bins: int) -> torch.Tensor:
     per = -(-n // bins)
     padded = nn.functional.pad(spectrum, (0, per * bins - n))  # magnitudes are >= 0: padding never wins a max
     return padded.reshape(audio.shape[0], bins, per).amax(dim=-1)
+
+
+def audio_visual_keys(modalities: Mapping[str, str], reward: str) -> tuple[list[str], list[str]]:
+    """The audio keys and the image or depth keys of ``modalities``; a ``ValueError`` naming them
+    when either is missing (an audio-visual reward needs both)."""
+    audio = [k for k, kind in modalities.items() if kind == "audio"]
+    visual = [k for k, kind in modalities.items() if kind in ("image", "depth")]
+    if not audio or not visual:
+        raise ValueError(
+            f"{reward} needs an audio key and an image or depth key; this env's modalities are {dict(modalities)}. "
+            "Fix: use an audio-visual env (the arcade, ALE-AV, ViZDoom or Fetch RGBDA ids), or name the keys' "
+            "kinds with modalities={...}."
+        )
+    return audio, visual
 
 
 class SeeHearExplore(IntrinsicReward):
@@ -112,14 +126,7 @@ class SeeHearExplore(IntrinsicReward):
         require_int("audio_bins", audio_bins, 1)
         require_int("hidden_dim", hidden_dim, 1)
         super().__init__(observation_space, action_space, **kwargs)
-        self.audio_keys = [k for k, kind in self.modalities.items() if kind == "audio"]
-        self.visual_keys = [k for k, kind in self.modalities.items() if kind in ("image", "depth")]
-        if not self.audio_keys or not self.visual_keys:
-            raise ValueError(
-                f"See, Hear, Explore needs an audio key and an image or depth key; this env's modalities are "
-                f"{dict(self.modalities)}. Fix: use an audio-visual env (the arcade, ALE-AV, ViZDoom or Fetch "
-                "RGBDA ids), or name the keys' kinds with modalities={...}."
-            )
+        self.audio_keys, self.visual_keys = audio_visual_keys(self.modalities, "See, Hear, Explore")
         self.variant = variant
         if variant == "prediction":
             self.name, self.component_names = "she-prediction", ("audio_prediction_error",)
