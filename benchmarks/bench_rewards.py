@@ -80,6 +80,7 @@ OUR_CONFIGS: dict[str, tuple[str, dict[str, Any], bool]] = {
     "disagreement": ("disagreement", {}, False),
     "rnd": ("rnd", {}, False),
     "she": ("she", {}, False),
+    "noisy-agents": ("noisy-agents", {}, False),
     "icm [image]": ("icm", {}, True),
     "disagreement [image]": ("disagreement", {}, True),
     "rnd [image]": ("rnd", {}, True),
