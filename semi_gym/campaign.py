@@ -486,11 +486,13 @@ def _stats_section(group: str, env: str, runs: Mapping[str, list[tuple[int, list
         return []
     reference = "semi-pa" if "semi-pa" in finished_runs else next(iter(finished_runs))
     try:
-        from semi_gym.campaign_stats import campaign_stats, stats_lines
+        import rliable.library  # noqa: F401
+    except Exception as exc:  # not installed, or its arch dependency broken by another pandas
+        return [f"The statistics (IQM, CIs, tests) need rliable, which could not be imported ({type(exc).__name__}: "
+                f"{exc}). Fix: pip install 'semi-gym[stats]'.", ""]
+    from semi_gym.campaign_stats import campaign_stats, stats_lines
 
-        stats = campaign_stats(finished_runs, reference=reference)
-    except ImportError:
-        return ["The statistics (IQM, CIs, tests) need rliable: pip install 'semi-gym[stats]'.", ""]
+    stats = campaign_stats(finished_runs, reference=reference)
     all_stats[f"{group}/{env}"] = stats
     return [f"### Statistics: {group}, `{env}`", "", *stats_lines(stats, metric)]
 

@@ -71,3 +71,14 @@ def test_the_rank_order_settles_where_the_rows_stop_crossing():
     assert settling_window({"a": _runs([a]), "b": _runs([b])}) == (2, 4)
     assert settling_window({"a": _runs([[0.5] * 32]), "b": _runs([b])}) == (1, 4)
     assert settling_window({"a": _runs([[0.5] * 7])}) is None
+
+
+def test_a_report_without_rliable_says_so_instead_of_failing(monkeypatch):
+    import sys
+
+    from semi_gym.campaign import _stats_section
+
+    monkeypatch.setitem(sys.modules, "rliable.library", None)  # an import that fails
+    rows = [{"interaction_rate": 0.2, "episodes": 4.0}] * 8
+    lines = _stats_section("g", "env", {"a": [(0, rows, {})], "b": [(0, rows, {})]}, "interaction_rate", {})
+    assert len(lines) == 2 and "need rliable, which could not be imported" in lines[0] and "semi-gym[stats]" in lines[0]
