@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import os
@@ -11,12 +10,12 @@ import signal
 import subprocess
 import sys
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from _run_files import run_policy, run_rows
 
 from semi_gym.campaign import QUICK, load_campaign, main, summarize_run
 from semi_gym.explore import ExploreConfig, run_explore
@@ -128,18 +127,6 @@ def _config(out: Path, reward: str = "semi-pa", env: str = "SEMI/Paddle-AV-v0", 
                          reward_kwargs=SMALL_REWARD, out=str(out), **kw)
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    import csv
-
-    with (path / "progress.csv").open() as fh:
-        return [{k: v for k, v in row.items() if k != "time_s"} for row in csv.DictReader(fh)]
-
-
-def _policy(path: Path) -> dict[str, torch.Tensor]:
-    with zipfile.ZipFile(path / "agent.zip") as zf:
-        return torch.load(io.BytesIO(zf.read("policy.pth")), weights_only=True)
-
-
 def test_a_killed_run_resumes_to_the_same_result_as_an_uninterrupted_one(tmp_path: Path) -> None:
     whole = run_explore(_config(tmp_path / "whole"))
     killed = tmp_path / "killed"
@@ -157,15 +144,15 @@ def test_a_killed_run_resumes_to_the_same_result_as_an_uninterrupted_one(tmp_pat
     assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    interrupted_rows = len(_rows(killed))
+    interrupted_rows = len(run_rows(killed))
     assert 2 <= interrupted_rows < 6 and not (killed / "result.json").exists()
 
     rerun = subprocess.run([sys.executable, "-m", "semi_gym.campaign", "--run", str(spec)], env=env,
                            capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
-    assert _rows(killed) == _rows(tmp_path / "whole")
+    assert run_rows(killed) == run_rows(tmp_path / "whole")
     assert len(whole.rows) == 6
-    a, b = _policy(tmp_path / "whole"), _policy(killed)
+    a, b = run_policy(tmp_path / "whole"), run_policy(killed)
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     from semi_reward.persistence import read_file
 

@@ -6,14 +6,11 @@ is a new one, not the cluster: a test checks it."""
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import signal
 import subprocess
 import sys
 import time
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -22,6 +19,7 @@ pytest.importorskip("ray.rllib")
 pytestmark = pytest.mark.rllib
 
 import torch  # noqa: E402
+from _run_files import run_policy, run_rows  # noqa: E402
 
 from semi_gym.loopback_cluster import LoopbackCluster, free_port  # noqa: E402
 from semi_gym.ray_cluster import LOOPBACK_ADDRESS  # noqa: E402
@@ -105,16 +103,6 @@ def test_a_run_places_its_env_runners_on_both_nodes(two_workers, tmp_path):
     assert sorted(n["address"] for n in saved["ray_cluster"]["nodes"]) == [LOOPBACK_ADDRESS, WORKER_A, WORKER_B]
 
 
-def _rows(run: Path) -> list[dict[str, str]]:
-    with (run / "progress.csv").open() as fh:
-        return [{k: v for k, v in row.items() if k != "time_s"} for row in csv.DictReader(fh)]
-
-
-def _policy(run: Path) -> dict[str, torch.Tensor]:
-    with zipfile.ZipFile(run / "agent.zip") as zf:
-        return torch.load(io.BytesIO(zf.read("policy.pth")), weights_only=True)
-
-
 def _start_campaign(cluster: LoopbackCluster, path: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "semi_gym", "campaign", str(path), "--out", str(out),
                              "--ray-address", cluster.address], env=cluster.env, stdout=subprocess.PIPE,
@@ -169,8 +157,8 @@ def test_a_campaign_over_the_cluster_survives_a_lost_node_bit_for_bit(two_worker
     assert [r.relative_to(out) for r in runs] == [r.relative_to(local) for r in _run_dirs(local)] and len(runs) == 4
     for run in runs:
         twin = local / run.relative_to(out)
-        assert _rows(run) == _rows(twin) and len(_rows(run)) == 10
-        a, b = _policy(run), _policy(twin)
+        assert run_rows(run) == run_rows(twin) and len(run_rows(run)) == 10
+        a, b = run_policy(run), run_policy(twin)
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
         result = json.loads((run / "result.json").read_text())
         assert result["config"]["out"] == str(run) and result["ray"]["node"] in (WORKER_A, WORKER_B)
@@ -195,7 +183,7 @@ def test_an_rllib_run_resumes_on_another_node_and_ctrl_c_leaves_the_campaign_res
         other = WORKER_B if first == WORKER_A else WORKER_A
         _read_until(proc, seen, lambda: f"started on {other} (attempt 2)" in "".join(seen))
         _read_until(proc, seen, lambda: "resumed" in "".join(seen))
-        rows_at_stop = len(_rows(run))
+        rows_at_stop = len(run_rows(run))
         proc.send_signal(signal.SIGINT)
         rest, _ = proc.communicate(timeout=300)
     finally:
@@ -212,4 +200,4 @@ def test_an_rllib_run_resumes_on_another_node_and_ctrl_c_leaves_the_campaign_res
                           timeout=600)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
     assert "resumed" in done.stdout
-    assert len(_rows(run)) == 10 and (run / "result.json").exists() and (run / "reward.pt").exists()
+    assert len(run_rows(run)) == 10 and (run / "result.json").exists() and (run / "reward.pt").exists()
