@@ -204,7 +204,7 @@ def restore_envs(env: Any, recorder: ActionRecorder, state: Mapping[str, Any]) -
             setattr(monitor, key, np.array(value, copy=True) if isinstance(value, np.ndarray) else value)
         recorder.last_obs = _copy_obs(state["env_obs"])
         if callable(getattr(env, "resume_at", None)):
-            env.resume_at(state["env_obs"])
+            env.resume_at(state["env_obs"], state["last_episode_starts"])  # SB3's flags: O_t began an episode
         how, steps = "states", 0
     else:
         recorded = list(state["actions"]) if state["actions"] is not None else []

@@ -16,6 +16,7 @@ Example:
 from __future__ import annotations
 
 from semi_reward.base import IntrinsicReward
+from semi_reward.episodes import Episodes
 from semi_reward.modalities import MODALITY_KINDS, resolve_modalities
 from semi_reward.normalization import RewardNormalizer
 from semi_reward.registry import available_rewards, make_reward, register_reward
@@ -30,6 +31,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "IntrinsicReward",
+    "Episodes",
     "SEMI",
     "IntrinsicRewardWrapper",
     "VectorIntrinsicRewardWrapper",

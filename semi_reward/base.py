@@ -11,6 +11,9 @@ optimizer with gradient clipping and a non-finite-loss guard; metrics; and, thro
 ``score_and_observe`` of ICM, RND and Disagreement is :mod:`semi_reward.fused`. The schedule's
 semantics and the reasons behind them: docs/rewards.md, "The reward contract".
 
+Why it is long: it is the whole contract in one place (validation, the schedule, the training
+loop, fused and episodic scoring hooks); split, a reward's author would read five files to learn it.
+
 A new reward sets ``name`` and ``component_names``, builds its networks into ``self.nets`` inside
 ``with self.seeded():``, calls ``self.setup_optimizer()``, and implements two hooks:
 ``_score(obs, actions, next_obs) -> {component: Tensor (B,)}`` and
@@ -56,6 +59,7 @@ from torch import nn
 from semi_reward.action_codec import ActionCodec
 from semi_reward.buffer import ReplayBuffer
 from semi_reward.devices import bf16_native, resolve_device
+from semi_reward.episodes import Episodes, check_episodes
 from semi_reward.modalities import resolve_modalities
 from semi_reward.saved_state import SavedState
 from semi_reward.validation import (
@@ -108,6 +112,8 @@ class IntrinsicReward(SavedState, abc.ABC):
     score_fields: tuple[str, ...] = ("obs", "actions", "next_obs")
     #: fewest modalities the reward accepts.
     min_modalities: int = 2
+    #: scores depend on the episode so far: ``_score`` takes ``episodes=`` (:mod:`semi_reward.episodes`)
+    episodic: bool = False
 
     def __new__(cls, *args: Any, **kwargs: Any):
         obj = super().__new__(cls)
@@ -199,8 +205,8 @@ class IntrinsicReward(SavedState, abc.ABC):
             yield
 
     def setup_optimizer(self, params=None) -> None:
-        """Create Adam over ``params`` (default: all of ``self.nets``), move nets to the device, and
-        set the encoders' precision (:attr:`autocast`)."""
+        """Create Adam over ``params`` (default: all of ``self.nets``; none for a reward that does
+        not train), move nets to the device, and set the encoders' precision (:attr:`autocast`)."""
         from semi_reward.nets.encoders import MultiModalEncoder
 
         self.nets.to(self.device)
@@ -208,7 +214,7 @@ class IntrinsicReward(SavedState, abc.ABC):
             if isinstance(module, MultiModalEncoder):
                 module.autocast = self.autocast
         params = list(self.nets.parameters()) if params is None else list(params)
-        self.optimizer = torch.optim.Adam(params, lr=self.learning_rate, weight_decay=self.weight_decay)
+        self.optimizer = torch.optim.Adam(params, lr=self.learning_rate, weight_decay=self.weight_decay) if params else None
 
     # ----------------------------------------------------------------- input handling
     def _validate(self, obs, actions, next_obs, fields: tuple[str, ...]):
@@ -255,23 +261,30 @@ class IntrinsicReward(SavedState, abc.ABC):
         return o, a, n
 
     # ----------------------------------------------------------------- public API
-    def score(self, obs, actions, next_obs) -> dict[str, np.ndarray]:
+    def score(self, obs, actions, next_obs, *, episodes: Episodes | None = None) -> dict[str, np.ndarray]:
         """Reward components of a batch of ``B`` transitions, without training (no grad).
 
         Args:
             obs: ``{key: (B, ...)}`` observations O_t (may be ``None`` if not in ``score_fields``).
             actions: ``(B, ...)`` actions a_t (idem).
             next_obs: ``{key: (B, ...)}`` observations O_{t+1}.
+            episodes: each row's episode (:class:`semi_reward.episodes.Episodes`), for an :attr:`episodic` reward.
 
         Returns:
             ``{component: (B,) float32}`` for every name in ``component_names``, plus ``"total"``.
         """
         o, a, n = self._validate(obs, actions, next_obs, self.score_fields)
-        return self._score_validated(o, a, n)
+        return self._score_validated(o, a, n, self._episodes_for(episodes, o, n))
 
-    def _score_validated(self, o, a, n) -> dict[str, np.ndarray]:
+    def _episodes_for(self, episodes: Any, o, n) -> Episodes | None:
+        """``episodes`` checked against the batch when this reward is episodic (else ``None``)."""
+        rows = batch_size_of(n if n is not None else o)
+        return check_episodes(episodes, rows, type(self).__name__) if self.episodic else None
+
+    def _score_validated(self, o, a, n, episodes: Episodes | None = None) -> dict[str, np.ndarray]:
         with torch.no_grad():
-            comps = self._score(*self._to_device(o, a, n))
+            tensors = self._to_device(o, a, n)
+            comps = self._score(*tensors, episodes=episodes) if self.episodic else self._score(*tensors)
         return self._to_numpy_scores(comps)
 
     def _to_numpy_scores(self, comps: Mapping[str, torch.Tensor]) -> dict[str, np.ndarray]:
@@ -281,7 +294,7 @@ class IntrinsicReward(SavedState, abc.ABC):
         out["total"] = total.detach().float().cpu().numpy()
         return out
 
-    def score_and_observe(self, obs, actions, next_obs, *, exact: bool = False,
+    def score_and_observe(self, obs, actions, next_obs, *, exact: bool = False, episodes: Episodes | None = None,
                           ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
         """:meth:`score` a batch, then :meth:`observe` it (store, train when due), in one call.
 
@@ -290,7 +303,7 @@ class IntrinsicReward(SavedState, abc.ABC):
         (see the module docstring).
 
         Args:
-            obs, actions, next_obs: as in :meth:`score` and :meth:`observe`.
+            obs, actions, next_obs, episodes: as in :meth:`score` and :meth:`observe`.
             exact: take the fused path only where its numbers are those of :meth:`score` then
                 :meth:`observe`: one minibatch holds the whole batch, and the reward's training
                 pass scores as :meth:`score` does (:meth:`_fused_scores_exact`). The env wrappers
@@ -302,9 +315,10 @@ class IntrinsicReward(SavedState, abc.ABC):
         A subclass that overrides :meth:`score` or :meth:`observe` gets them called, in that order.
         """
         if not self._base_entry_points():
-            return self.score(obs, actions, next_obs), self.observe(obs, actions, next_obs)
+            kw = {"episodes": episodes} if self.episodic else {}
+            return self.score(obs, actions, next_obs, **kw), self.observe(obs, actions, next_obs)
         o, a, n = self._validate(obs, actions, next_obs, self._score_and_observe_fields(obs, actions, next_obs))
-        return self._score_and_observe_validated(o, a, n, exact)
+        return self._score_and_observe_validated(o, a, n, exact, self._episodes_for(episodes, o, n))
 
     def _base_entry_points(self) -> bool:
         """Whether ``score``, ``observe`` and ``score_and_observe`` are this class's own (not overridden)."""
@@ -318,11 +332,11 @@ class IntrinsicReward(SavedState, abc.ABC):
         return tuple(f for f in ("obs", "actions", "next_obs")
                      if f in self.buffer_fields or f in self.score_fields or f in given)
 
-    def _score_and_observe_validated(self, o, a, n, exact: bool = False,
+    def _score_and_observe_validated(self, o, a, n, exact: bool = False, episodes: Episodes | None = None,
                                      ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
         """:meth:`score_and_observe` after validation: score, then observe (a reward with a fused
         path overrides it: :class:`semi_reward.fused.FusedRound`)."""
-        scores = self._score_validated(o, a, n)
+        scores = self._score_validated(o, a, n, episodes)
         return scores, self._observe_validated(o, a, n)
 
     def observe(self, obs, actions, next_obs) -> dict[str, float] | None:
@@ -359,9 +373,8 @@ class IntrinsicReward(SavedState, abc.ABC):
         """Which of these batches, observed in turn, would change what :meth:`score` returns after
         them: a training round, or a statistic the scores use (nothing changes here).
 
-        A caller that scores many steps at once (:meth:`semi_reward.wrappers.RewardMixer.rollout`)
-        scores and observes them in chunks that end there, so that every step is scored by the
-        model that observing step by step would have scored it with.
+        :meth:`semi_reward.wrappers.RewardMixer.rollout` scores many steps in chunks that end there,
+        so every step is scored by the model that step-by-step observing would have used.
 
         Example:
             >>> from gymnasium import spaces
@@ -474,7 +487,8 @@ class IntrinsicReward(SavedState, abc.ABC):
     # ----------------------------------------------------------------- subclass hooks
     @abc.abstractmethod
     def _score(self, obs, actions, next_obs) -> dict[str, torch.Tensor]:
-        """Components ``{name: (B,)}`` for tensors on ``self.device`` (under ``no_grad``)."""
+        """Components ``{name: (B,)}`` for tensors on ``self.device`` (under ``no_grad``); an
+        :attr:`episodic` reward's takes ``episodes=`` too."""
 
     @abc.abstractmethod
     def _loss(self, batch: Mapping[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:

@@ -27,11 +27,11 @@ class FusedRound:
     """Mixed in before :class:`semi_reward.base.IntrinsicReward` by the rewards whose training pass
     can score: ``class RND(FusedRound, IntrinsicReward)``."""
 
-    def _score_and_observe_validated(self, o, a, n, exact: bool = False):
+    def _score_and_observe_validated(self, o, a, n, exact: bool = False, episodes=None):
         b = batch_size_of(n if n is not None else o)
-        if self._fuses(b, exact):
+        if self._fuses(b, exact):  # a fused reward is not episodic: ``episodes`` is None here
             return self._fused_score_and_observe(o, a, n, b)
-        return super()._score_and_observe_validated(o, a, n, exact)
+        return super()._score_and_observe_validated(o, a, n, exact, episodes)
 
     def _fuses(self, b: int, exact: bool = False) -> bool:
         """Whether the round that ``b`` new rows trigger trains on exactly those rows, in one epoch

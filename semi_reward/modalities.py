@@ -31,12 +31,12 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["MODALITY_KINDS", "resolve_modalities", "guess_kind", "image_layout"]
+__all__ = ["MODALITY_KINDS", "resolve_modalities", "select_modalities", "guess_kind", "image_layout"]
 
 MODALITY_KINDS: tuple[str, ...] = ("image", "depth", "audio", "vector")
 
@@ -228,3 +228,32 @@ def resolve_modalities(
             "use a single-modality reward such as 'rnd' or 'icm'."
         )
     return chosen
+
+
+def select_modalities(observation_space: spaces.Space, keys: Sequence[str] | None,
+                      modalities: Mapping[str, str] | None = None, metadata: Mapping | None = None,
+                      ) -> dict[str, str] | None:
+    """The modalities a reward built with ``keys=`` uses: those of :func:`resolve_modalities`
+    restricted to ``keys`` (``None``: ``modalities`` unchanged, i.e. every sensory key).
+
+    Example:
+        >>> space = spaces.Dict({"image": spaces.Box(0, 255, (16, 16, 3), np.uint8),
+        ...                      "audio": spaces.Box(-1, 1, (512,), np.float32)})
+        >>> select_modalities(space, ["audio"])
+        {'audio': 'audio'}
+        >>> select_modalities(space, ["sound"])  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ValueError: keys= names ['sound'], which are not sensory keys of this observation space ...
+    """
+    if keys is None:
+        return None if modalities is None else dict(modalities)
+    if isinstance(keys, str):
+        keys = [keys]
+    found = resolve_modalities(observation_space, modalities, metadata, 1)
+    unknown = [k for k in keys if k not in found]
+    if unknown or not keys:
+        raise ValueError(
+            f"keys= names {list(unknown) if keys else '[]'}, which are not sensory keys of this observation space "
+            f"(it has {list(found)}). Fix: pass some of {list(found)}, or keys=None for all of them."
+        )
+    return {k: kind for k, kind in found.items() if k in keys}

@@ -19,6 +19,15 @@ name                reward
 ``icm-random``      :class:`semi_reward.rewards.icm.ICM` with random features (Burda et al. 2018)
 ``disagreement``    :class:`semi_reward.rewards.disagreement.Disagreement` (Pathak et al. 2019)
 ``rnd``             :class:`semi_reward.rewards.rnd.RND` (Burda et al. 2018)
+``she``             :class:`semi_reward.rewards.see_hear_explore.SeeHearExplore` (Dean et al. 2020)
+``she-prediction``  its audio-prediction variant
+``noisy-agents``    :class:`semi_reward.rewards.noisy_agents.NoisyAgents` (Gan et al. 2020)
+``e3b``             :class:`semi_reward.rewards.e3b.E3B`, elliptical episodic bonus (Henaff et al. 2022)
+``re3``             :class:`semi_reward.rewards.re3.RE3`, k-NN entropy of random features (Seo et al. 2021)
+``ride``            :class:`semi_reward.rewards.ride.RIDE`, impact over episodic counts (Raileanu et al. 2020)
+``ngu``             :class:`semi_reward.rewards.ngu.NGU`, episodic k-NN times RND (Badia et al. 2020)
+``pseudo-counts``   :class:`semi_reward.rewards.pseudo_counts.PseudoCounts`, SimHash counts (Tang et al. 2017)
+``pseudo-counts-episodic``  the same, counted within each episode
 ==================  =============================================================================
 
 Example:
@@ -83,9 +92,17 @@ _REGISTRY: dict[str, _Entry] = {
                              "See, Hear, Explore's audio-prediction variant, Dean et al. 2020"),
     "noisy-agents": _Entry("semi_reward.rewards.noisy_agents:NoisyAgents", {}, 2,
                            "Noisy Agents: surprise at the next sound's event class, Gan et al. 2020"),
+    "e3b": _Entry("semi_reward.rewards.e3b:E3B", {}, 1, "elliptical episodic bonus, Henaff et al. 2022"),
+    "re3": _Entry("semi_reward.rewards.re3:RE3", {}, 1, "k-NN state entropy of random features, Seo et al. 2021"),
+    "ride": _Entry("semi_reward.rewards.ride:RIDE", {}, 1, "impact-driven exploration, Raileanu & Rocktaschel 2020"),
+    "ngu": _Entry("semi_reward.rewards.ngu:NGU", {}, 1, "Never Give Up: episodic k-NN times RND, Badia et al. 2020"),
+    "pseudo-counts": _Entry("semi_reward.rewards.pseudo_counts:PseudoCounts", {}, 1,
+                            "SimHash pseudo-counts, Tang et al. 2017"),
+    "pseudo-counts-episodic": _Entry("semi_reward.rewards.pseudo_counts:PseudoCounts", {"episodic": True}, 1,
+                                     "SimHash pseudo-counts within each episode, Tang et al. 2017"),
 }
 _ALIASES: dict[str, str] = {"semi": "semi-pa", "curiosity": "icm", "see-hear-explore": "she",
-                            "auditory-events": "noisy-agents"}
+                            "auditory-events": "noisy-agents", "simhash": "pseudo-counts"}
 _BUILTIN = frozenset(_REGISTRY) | frozenset(_ALIASES)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_\-]*$")

@@ -27,7 +27,15 @@ import numpy as np
 from semi_reward.base import IntrinsicReward
 from semi_reward.persistence import check_reward_state, rebuild_reward
 
-__all__ = ["CombinedReward", "check_term_weight"]
+__all__ = ["CombinedReward", "check_term_weight", "score_part"]
+
+
+def score_part(reward: IntrinsicReward, obs, actions, next_obs, episodes=None) -> dict[str, np.ndarray]:
+    """``reward.score`` of a batch, with ``episodes`` where the reward is episodic (the others'
+    ``score`` may be a user's own, without that keyword)."""
+    if reward.episodic:
+        return reward.score(obs, actions, next_obs, episodes=episodes)
+    return reward.score(obs, actions, next_obs)
 
 
 class CombinedReward(IntrinsicReward):
@@ -100,6 +108,7 @@ class CombinedReward(IntrinsicReward):
         self.score_fields = tuple(f for f in ("obs", "actions", "next_obs") if any(f in r.score_fields for _, _, r in named))
         self.buffer_fields = tuple(f for f in ("obs", "actions", "next_obs") if any(f in r.buffer_fields for _, _, r in named))
         self.min_modalities = max(r.min_modalities for _, _, r in named)
+        self.episodic = any(r.episodic for _, _, r in named)
 
     # -- the parts
     def terms(self) -> list[tuple[str, float, IntrinsicReward]]:
@@ -120,9 +129,10 @@ class CombinedReward(IntrinsicReward):
         return sorted(set().union(*(r.score_changes(sizes) for _, _, r in self._parts)))
 
     # -- scoring and learning
-    def score(self, obs, actions, next_obs) -> dict[str, np.ndarray]:
-        """Every part's components as ``"<term>/<component>"`` plus ``"total"`` (weighted raw sum)."""
-        return self._merge_scores([reward.score(obs, actions, next_obs) for _, _, reward in self._parts])
+    def score(self, obs, actions, next_obs, *, episodes=None) -> dict[str, np.ndarray]:
+        """Every part's components as ``"<term>/<component>"`` plus ``"total"`` (weighted raw sum);
+        ``episodes`` goes to the episodic parts."""
+        return self._merge_scores([score_part(reward, obs, actions, next_obs, episodes) for _, _, reward in self._parts])
 
     def _merge_scores(self, part_scores: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
@@ -135,10 +145,10 @@ class CombinedReward(IntrinsicReward):
         out["total"] = np.asarray(total, dtype=np.float32)
         return out
 
-    def score_and_observe(self, obs, actions, next_obs, *, exact: bool = False,
+    def score_and_observe(self, obs, actions, next_obs, *, exact: bool = False, episodes=None,
                           ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
         """Each part's :meth:`~IntrinsicReward.score_and_observe` (its fused path where it has one;
-        ``exact`` as there).
+        ``exact`` as there; ``episodes`` to the episodic parts).
 
         Returns what :meth:`score` and :meth:`observe` return. The batch is validated once for
         every part before any part scores or stores it, so a bad batch changes nothing.
@@ -148,8 +158,11 @@ class CombinedReward(IntrinsicReward):
         part_scores, merged, trained = [], {}, False
         for (name, _, reward), batch in zip(self._parts, validated, strict=True):
             if reward._base_entry_points():
-                scores, m = reward._score_and_observe_validated(*batch, exact)
-            else:  # a part with its own score(), observe() or score_and_observe() gets the batch as given
+                part_episodes = reward._episodes_for(episodes, batch[0], batch[2])
+                scores, m = reward._score_and_observe_validated(*batch, exact, part_episodes)
+            elif reward.episodic:  # a part with its own score(), observe() or score_and_observe() gets the batch as given
+                scores, m = reward.score_and_observe(obs, actions, next_obs, exact=exact, episodes=episodes)
+            else:
                 scores, m = reward.score_and_observe(obs, actions, next_obs, exact=exact)
             part_scores.append(scores)
             if m is not None:

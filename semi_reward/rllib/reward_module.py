@@ -54,8 +54,10 @@ import numpy as np
 import torch
 from ray.rllib.core.rl_module.torch import TorchRLModule
 
+from semi_reward.episodes import Episodes
 from semi_reward.normalization import RewardNormalizer, RunningMeanStd
 from semi_reward.registry import make_reward
+from semi_reward.rewards.combined import score_part
 from semi_reward.wrappers.common import check_mixing
 
 __all__ = ["IntrinsicRewardModule", "REWARD_MODULE_ID", "stack_observations"]
@@ -202,7 +204,11 @@ class IntrinsicRewardModule(TorchRLModule):
         r_ext = np.concatenate([np.asarray(e.get_rewards(), np.float64) for e in eps])
         n = int(lengths.sum())
 
-        scores = [(name, w, self._score(term, obs, actions, next_obs, n)) for name, w, term in self.terms]
+        # an episodic reward's streams are RLlib's episodes; a chunk with t_started 0 begins one
+        episodes = Episodes(np.concatenate([np.full(len(e), e.id_, dtype=object) for e in eps]),
+                            np.concatenate([np.arange(len(e)) == 0 if e.t_started == 0 else np.zeros(len(e), bool)
+                                            for e in eps]))
+        scores = [(name, w, self._score(term, obs, actions, next_obs, n, episodes)) for name, w, term in self.terms]
         metrics = self.reward.observe(obs, actions, next_obs) if train else None
         r_int = np.zeros(n, np.float64)
         values: dict[str, float] = {}
@@ -232,12 +238,13 @@ class IntrinsicRewardModule(TorchRLModule):
         self.last_values = values
         return r_int.astype(np.float32)
 
-    def _score(self, term: Any, obs: dict, actions: np.ndarray, next_obs: dict, n: int) -> dict[str, np.ndarray]:
+    def _score(self, term: Any, obs: dict, actions: np.ndarray, next_obs: dict, n: int,
+               episodes: Episodes) -> dict[str, np.ndarray]:
         parts: list[dict[str, np.ndarray]] = []
         for s in range(0, n, self.score_chunk):
             sl = slice(s, s + self.score_chunk)
-            parts.append(term.score({k: v[sl] for k, v in obs.items()}, actions[sl],
-                                    {k: v[sl] for k, v in next_obs.items()}))
+            parts.append(score_part(term, {k: v[sl] for k, v in obs.items()}, actions[sl],
+                                    {k: v[sl] for k, v in next_obs.items()}, episodes.take(sl)))
         return {c: np.concatenate([np.asarray(p[c]) for p in parts]) for c in parts[0]}
 
     def _normalize(self, name: str, total: np.ndarray, eps: Sequence[Any], starts: np.ndarray,

@@ -74,7 +74,7 @@ class RolloutIntrinsicReward(VecIntrinsicReward):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self._steps: list[tuple[dict, np.ndarray, dict]] = []
+        self._steps: list[tuple[dict, np.ndarray, dict, np.ndarray]] = []
         self._infos: list[list[dict]] = []
         #: the info dicts of the last scored rollout (``[step][env]``), filled in by :meth:`score_rollout`
         self.rollout_infos: list[list[dict]] = []
@@ -99,8 +99,8 @@ class RolloutIntrinsicReward(VecIntrinsicReward):
             raise RuntimeError("RolloutIntrinsicReward.step() was called before reset(): the reward needs O_t. "
                                "Fix: call venv.reset() first (SB3 algorithms do).")
         next_obs = copy_obs(obs, "RolloutIntrinsicReward")
-        self._steps.append((self._last_obs, self._actions, transition_ends(next_obs, dones, infos)))
-        self._last_obs = next_obs
+        self._steps.append((self._last_obs, self._actions, transition_ends(next_obs, dones, infos), self._starts))
+        self._last_obs, self._starts = next_obs, np.asarray(dones, dtype=bool).copy()
         for i, info in enumerate(infos):
             info["extrinsic_reward"] = float(rewards[i])
         self._infos.append(list(infos))
@@ -114,7 +114,8 @@ class RolloutIntrinsicReward(VecIntrinsicReward):
         steps, self._steps = self._steps, []
         self.rollout_infos, self._infos = self._infos, []
         stack = lambda i: {k: np.stack([s[i][k] for s in steps]) for k in steps[0][i]}  # noqa: E731
-        r_int, comps = self.mixer.rollout(stack(0), np.stack([s[1] for s in steps]), stack(2))
+        r_int, comps = self.mixer.rollout(stack(0), np.stack([s[1] for s in steps]), stack(2),
+                                          starts=np.stack([s[3] for s in steps]))
         for t, infos in enumerate(self.rollout_infos):
             for i, info in enumerate(infos):
                 info["intrinsic_reward"] = float(r_int[t, i])

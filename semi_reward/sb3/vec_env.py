@@ -94,16 +94,26 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
                                  train=train, clip=clip)
         self._last_obs: dict[str, np.ndarray] | None = None
         self._actions: np.ndarray | None = None
+        # whether each env's O_t began its episode: after reset, and after a done step (SB3 resets then)
+        self._starts = np.ones(venv.num_envs, dtype=bool)
 
     def reset(self):
         obs = self.venv.reset()
         self._last_obs = copy_obs(obs, "VecIntrinsicReward")
+        self._starts = np.ones(self.num_envs, dtype=bool)
         return obs
 
-    def resume_at(self, obs: dict[str, np.ndarray]) -> None:
+    def resume_at(self, obs: dict[str, np.ndarray], starts: np.ndarray | None = None) -> None:
         """Continue from envs restored to a saved state: ``obs`` is their latest observation, the
-        ``O_t`` of the next transitions (a checkpoint's resume sets it after ``reset``)."""
+        ``O_t`` of the next transitions (a checkpoint's resume sets it after ``reset``); ``starts``:
+        which of them began an episode (default: none, the episodes go on)."""
         self._last_obs = copy_obs(obs, type(self).__name__)
+        self._starts = np.zeros(self.num_envs, dtype=bool) if starts is None else np.asarray(starts, dtype=bool).copy()
+
+    @property
+    def episode_starts(self) -> np.ndarray:
+        """Whether each env's next ``O_t`` is its episode's first observation (saved by checkpoints)."""
+        return self._starts.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._check_open()
@@ -120,7 +130,8 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
         next_obs = copy_obs(obs, "VecIntrinsicReward")
         scored = transition_ends(next_obs, dones, infos)
         last, self._last_obs = self._last_obs, next_obs  # move on even if scoring raises
-        r_int, comps = self.mixer(last, self._actions, scored)
+        starts, self._starts = self._starts, np.asarray(dones, dtype=bool).copy()
+        r_int, comps = self.mixer(last, self._actions, scored, starts=starts)
         for i, info in enumerate(infos):
             info["intrinsic_reward"] = float(r_int[i])
             info["extrinsic_reward"] = float(rewards[i])

@@ -15,7 +15,9 @@ each term scored, then ``reward.observe`` called. A
 bad batch raises before any state changes. Rows that are not valid transitions (the fake
 ``NEXT_STEP`` autoreset step) are neither scored, stored, trained on nor counted by the
 normalizers; their intrinsic reward is 0. When every row is valid the batch goes to the reward as
-it is (no copy of the valid rows). :meth:`RewardMixer.rollout` takes many steps at once (SB3's
+it is (no copy of the valid rows). An episodic reward also gets, for every row, its env's index
+and whether its ``O_t`` began an episode (``starts``, which the wrappers track:
+:mod:`semi_reward.episodes`); the others get the same call as before. :meth:`RewardMixer.rollout` takes many steps at once (SB3's
 rollout scoring) with the same numbers.
 """
 
@@ -29,9 +31,11 @@ import numpy as np
 from gymnasium import spaces
 
 from semi_reward.base import IntrinsicReward
+from semi_reward.episodes import Episodes
 from semi_reward.normalization import RewardNormalizer
 from semi_reward.persistence import read_file, write_file
 from semi_reward.registry import make_reward
+from semi_reward.rewards.combined import score_part
 
 __all__ = [
     "RewardMixer",
@@ -244,25 +248,38 @@ class RewardMixer:
         return list(self._component_keys)
 
     def __call__(self, obs: Mapping, actions: Any, next_obs: Mapping, valid: np.ndarray | None = None,
-                 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Intrinsic rewards ``(num_envs,)`` and components ``{name: (num_envs,)}`` for one env step."""
+                 starts: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Intrinsic rewards ``(num_envs,)`` and components ``{name: (num_envs,)}`` for one env step.
+
+        ``starts``: ``(num_envs,)``, whether each env's ``O_t`` is its episode's first observation
+        (for an episodic reward; ``None``: no env starts one here).
+        """
         n = self.num_envs
         valid = np.ones((1, n), dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(1, n)
         comps, totals = self._blank(1)
         self.last_metrics = None
         idx = np.flatnonzero(valid[0])
+        episodes = self._episodes(None if starts is None else np.asarray(starts, dtype=bool).reshape(1, n), 0, 1, idx)
         if idx.size == n:  # every row is a transition: the batch as it is
-            self._score_into(comps, totals, 0, idx, obs, actions, next_obs)
+            self._score_into(comps, totals, 0, idx, obs, actions, next_obs, episodes)
         elif idx.size:
             take = lambda x: {k: np.asarray(v)[idx] for k, v in x.items() if not isinstance(v, Mapping)}  # noqa: E731
-            self._score_into(comps, totals, 0, idx, take(obs), np.asarray(actions)[idx], take(next_obs))
+            self._score_into(comps, totals, 0, idx, take(obs), np.asarray(actions)[idx], take(next_obs), episodes)
         r_int = self._normalized(totals, valid)
         return r_int[0], {k: v[0] for k, v in comps.items()}
 
+    def _episodes(self, starts: np.ndarray | None, begin: int, end: int, rows: np.ndarray) -> Episodes | None:
+        """The episodes of the flat ``rows`` of steps ``[begin, end)`` (``None`` unless the reward is episodic)."""
+        if not self.reward.episodic:
+            return None
+        flags = np.zeros(rows.size, dtype=bool) if starts is None else starts[begin:end].reshape(-1)[rows]
+        return Episodes(rows % self.num_envs, flags)
+
     def rollout(self, obs: Mapping, actions: Any, next_obs: Mapping, valid: np.ndarray | None = None,
-                ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+                starts: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """``T`` env steps at once: ``{key: (T, num_envs, ...)}`` observations, ``(T, num_envs, ...)``
-        actions, ``(T, num_envs)`` valid rows -> intrinsic rewards and components, ``(T, num_envs)``.
+        actions, ``(T, num_envs)`` valid rows (and episode ``starts``, as in :meth:`__call__`) ->
+        intrinsic rewards and components, ``(T, num_envs)``.
 
         The steps are scored and observed in chunks that end where step-by-step observing would
         change the scores (:meth:`IntrinsicReward.score_changes`: a training round, a statistic),
@@ -277,6 +294,7 @@ class RewardMixer:
             raise ValueError(f"the mixer was built for {self.num_envs} envs, got steps of {n}")
         comps, totals = self._blank(t_steps)
         self.last_metrics = None
+        starts = None if starts is None else np.asarray(starts, dtype=bool).reshape(t_steps, n)
         begin = 0
         for end in self._chunk_ends(valid.sum(1).tolist()) if self.train else [t_steps]:
             rows = np.flatnonzero(valid[begin:end].reshape(-1))
@@ -285,7 +303,7 @@ class RewardMixer:
                 pick = slice(None) if rows.size == (end - begin) * n else rows
                 o, a, nx = ({k: _steps(v, begin, end)[pick] for k, v in obs.items()}, _steps(actions, begin, end)[pick],
                             {k: _steps(v, begin, end)[pick] for k, v in next_obs.items()})
-                self._score_into(comps, totals, begin, rows, o, a, nx)
+                self._score_into(comps, totals, begin, rows, o, a, nx, self._episodes(starts, begin, end, rows))
             begin = end
         return self._normalized(totals, valid), comps
 
@@ -293,9 +311,10 @@ class RewardMixer:
         comps = {k: np.zeros((t_steps, self.num_envs), dtype=np.float32) for k in self._component_keys}
         return comps, {name: np.zeros((t_steps, self.num_envs), dtype=np.float64) for name, _, _ in self.terms}
 
-    def _score_into(self, comps: dict, totals: dict, begin: int, rows: np.ndarray, o: Mapping, a: Any, nx: Mapping) -> None:
+    def _score_into(self, comps: dict, totals: dict, begin: int, rows: np.ndarray, o: Mapping, a: Any, nx: Mapping,
+                    episodes: Episodes | None = None) -> None:
         """Score (and observe) the valid ``rows`` of the steps from ``begin`` on, into ``comps`` / ``totals``."""
-        scores, metrics = self._score_rows(o, a, nx)
+        scores, metrics = self._score_rows(o, a, nx, episodes)
         self.last_metrics = metrics if metrics is not None else self.last_metrics
         for name, _, term in self.terms:
             prefix = f"{name}/" if self.multi else ""
@@ -329,14 +348,18 @@ class RewardMixer:
             due = set(range(len(counts)))
         return sorted({d + 1 for d in due} | {len(counts)})
 
-    def _score_rows(self, o: Mapping, a: Any, nx: Mapping) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
+    def _score_rows(self, o: Mapping, a: Any, nx: Mapping, episodes: Episodes | None = None,
+                    ) -> tuple[dict[str, np.ndarray], dict[str, float] | None]:
         """One reward call on valid rows: scores, and the metrics when it trained."""
         if self.multi and not self._combined_call:  # each term scored, then the reward observes
-            scores = {f"{name}/{c}": v for name, _, term in self.terms for c, v in term.score(o, a, nx).items()}
+            scores = {f"{name}/{c}": v for name, _, term in self.terms
+                      for c, v in score_part(term, o, a, nx, episodes).items()}
             return scores, self.reward.observe(o, a, nx) if self.train else None
+        if episodes is not None and self.train:
+            return self.reward.score_and_observe(o, a, nx, exact=True, episodes=episodes)
         if self.train:
             return self.reward.score_and_observe(o, a, nx, exact=True)
-        return self.reward.score(o, a, nx), None
+        return score_part(self.reward, o, a, nx, episodes), None
 
     def mix(self, r_int: np.ndarray, r_ext: np.ndarray) -> np.ndarray:
         """The reward the agent sees: ``intrinsic_coef * r_int + extrinsic_coef * r_ext`` (float64)."""

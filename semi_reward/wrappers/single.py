@@ -92,11 +92,13 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
         self._last_obs: dict[str, np.ndarray] | None = None
         self._autoreset = _autoresets_below(env)
         self._episode_over = False
+        self._starts = np.ones(1, dtype=bool)  # whether O_t is the episode's first observation
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = _batch_of_one(obs)
         self._episode_over = False
+        self._starts = np.ones(1, dtype=bool)
         return obs, info
 
     def step(self, action) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -117,11 +119,12 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
         obs, r_ext, terminated, truncated, info = self.env.step(action)
         self._episode_over = bool(terminated or truncated)
         next_obs = _batch_of_one(obs)
-        last = self._last_obs
+        last, starts = self._last_obs, self._starts
         # move on first: if scoring raises (e.g. a NaN observation), a caller that goes on stepping
         # must not pair the old O_t with a later observation
         self._last_obs = None if (terminated or truncated) else next_obs
-        r_int, comps = self.mixer(last, np.asarray(action)[None], next_obs)
+        self._starts = np.zeros(1, dtype=bool)
+        r_int, comps = self.mixer(last, np.asarray(action)[None], next_obs, starts=starts)
         info = dict(info)
         info["intrinsic_reward"] = float(r_int[0])
         info["extrinsic_reward"] = float(r_ext)
@@ -136,6 +139,7 @@ class IntrinsicRewardWrapper(MixerAPI, gym.Wrapper):
         obs, r_ext, terminated, truncated, info = self.env.step(action)
         self._last_obs = None if (terminated or truncated) else _batch_of_one(obs)
         self._episode_over = bool(terminated or truncated)
+        self._starts = np.ones(1, dtype=bool)
         info = dict(info)
         info["intrinsic_reward"] = 0.0
         info["extrinsic_reward"] = float(r_ext)

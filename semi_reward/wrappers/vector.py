@@ -36,6 +36,10 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
     * ``DISABLED``: every step is a real transition; after ``reset(options={"reset_mask": m})`` the
       stored ``O_t`` of the masked envs is replaced.
 
+    An episodic reward (:mod:`semi_reward.episodes`) is told where each env's episode begins: at
+    ``reset``, at the row after the fake step (``NEXT_STEP``), at the row after a done one
+    (``SAME_STEP``), at a masked reset (``DISABLED``).
+
     ``infos`` gains per-env arrays ``"intrinsic_reward"``, ``"extrinsic_reward"`` and
     ``"reward_components"`` (dict of arrays), with Gymnasium-style masks ``"_intrinsic_reward"``
     etc. (True where the row was a real, scored transition). On steps where the reward trained,
@@ -75,6 +79,7 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
                                  train=train, clip=clip)
         self._last_obs: dict[str, np.ndarray] | None = None
         self._prev_done = np.zeros(env.num_envs, dtype=bool)
+        self._starts = np.ones(env.num_envs, dtype=bool)  # whether each env's O_t began its episode
 
     def reset(self, *, seed=None, options: dict[str, Any] | None = None):
         obs, infos = self.env.reset(seed=seed, options=options)
@@ -85,9 +90,11 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
             for k in self._last_obs:
                 self._last_obs[k][mask] = new[k][mask]
             self._prev_done[mask] = False
+            self._starts[mask] = True
         else:
             self._last_obs = new
             self._prev_done[:] = False
+            self._starts[:] = True
         return obs, infos
 
     def step(self, actions):
@@ -114,9 +121,11 @@ class VectorIntrinsicRewardWrapper(MixerAPI, VectorWrapper):
                     "infos['final_obs']), or keep any wrapper in between from dropping that key."
                 )
             next_obs_scored = with_rows_replaced(next_obs, ((i, final[i]) for i in np.flatnonzero(done)))
-        last = self._last_obs
+        last, starts = self._last_obs, self._starts
         self._last_obs, self._prev_done = next_obs, done.copy()  # move on even if scoring raises
-        r_int, comps = self.mixer(last, actions, next_obs_scored, valid)
+        # the next O_t begins an episode after the fake step (NEXT_STEP) or a done one (SAME_STEP)
+        self._starts = done.copy() if self.autoreset_mode == AutoresetMode.SAME_STEP else ~valid
+        r_int, comps = self.mixer(last, actions, next_obs_scored, valid, starts)
         infos = dict(infos)
         infos["intrinsic_reward"], infos["_intrinsic_reward"] = r_int, valid.copy()
         infos["extrinsic_reward"], infos["_extrinsic_reward"] = np.asarray(r_ext, dtype=np.float32), valid.copy()

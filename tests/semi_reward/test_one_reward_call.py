@@ -14,6 +14,7 @@ import torch
 from _semi_reward_envs import GridAV
 
 from semi_reward import (
+    Episodes,
     IntrinsicReward,
     IntrinsicRewardWrapper,
     VectorIntrinsicRewardWrapper,
@@ -21,7 +22,8 @@ from semi_reward import (
 )
 from semi_reward.fused import FusedRound
 
-SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm", "she", "she-prediction", "noisy-agents"]
+SPECS = ["semi-p", "semi-pa", "icm", "icm-random", "disagreement", "rnd", "semi-pa+icm", "she", "she-prediction", "noisy-agents",
+         "e3b", "re3", "ride", "ngu", "pseudo-counts", "pseudo-counts-episodic", "semi-pa+e3b"]
 N_ENVS = 4
 #: replay training every 8 transitions; "new": one minibatch of the step's 4 transitions per step,
 #: the schedule on which the fused path applies
@@ -68,6 +70,7 @@ def test_wrapper_step_equals_score_then_observe(spec, schedule):
     obs, _ = envs.reset(seed=0)
     rng = np.random.default_rng(0)
     prev_done = np.zeros(N_ENVS, dtype=bool)
+    starts = np.ones(N_ENVS, dtype=bool)  # episodic rewards: the row after reset or the fake step begins an episode
     fake_rows = 0
     for _ in range(30):
         actions = rng.integers(0, 5, size=N_ENVS)
@@ -75,12 +78,14 @@ def test_wrapper_step_equals_score_then_observe(spec, schedule):
         idx = np.flatnonzero(~prev_done)
         fake_rows += N_ENVS - idx.size
         if idx.size:
-            ref = twin.score(rows(obs, idx), actions[idx], rows(next_obs, idx))
+            episodes = Episodes.of_envs(starts[idx], idx)
+            ref = twin.score(rows(obs, idx), actions[idx], rows(next_obs, idx), episodes=episodes)
             twin.observe(rows(obs, idx), actions[idx], rows(next_obs, idx))
             for k, v in infos["reward_components"].items():
                 np.testing.assert_allclose(v[idx], ref[k], rtol=1e-5, atol=1e-6, err_msg=k)
         for v in infos["reward_components"].values():
             assert not v[prev_done].any()  # the fake transition is not scored
+        starts = prev_done.copy()
         obs, prev_done = next_obs, term | trunc
     assert fake_rows > 0
     assert reward.num_observed == twin.num_observed == 30 * N_ENVS - fake_rows

@@ -61,7 +61,8 @@ def _run(spec: str, deferred: bool, iterations: int = 3, extrinsic_coef: float =
     return keep.rollouts, reward, logger
 
 
-@pytest.mark.parametrize("spec", ["rnd", "icm", "disagreement", "rnd+icm", "semi-p", "semi-pa", "she", "semi-pa+she", "noisy-agents"])
+@pytest.mark.parametrize("spec", ["rnd", "icm", "disagreement", "rnd+icm", "semi-p", "semi-pa", "she", "semi-pa+she", "noisy-agents",
+                                  "e3b", "re3", "ride", "ngu", "pseudo-counts", "pseudo-counts-episodic", "semi-pa+e3b"])
 def test_the_rollout_buffer_gets_the_per_step_rewards_returns_and_advantages(spec):
     """semi-pa: the agent's policy as pi_r, copied every 128 steps (every second rollout of 64)."""
     step, step_reward, step_log = _run(spec, deferred=False)
@@ -71,7 +72,8 @@ def test_the_rollout_buffer_gets_the_per_step_rewards_returns_and_advantages(spe
         for key in a:
             np.testing.assert_allclose(b[key], a[key], rtol=1e-4, atol=1e-5, err_msg=key)
     # trained alike: the same number of gradient steps on the same data, the same model
-    assert roll_reward.num_updates == step_reward.num_updates > 0
+    assert roll_reward.num_updates == step_reward.num_updates
+    assert step_reward.num_updates > 0 or spec in ("re3", "pseudo-counts", "pseudo-counts-episodic")  # these never train
     for k, v in step_log.last_values.items():
         assert roll_log.last_values[k] == pytest.approx(v, rel=1e-3, abs=1e-5), k
 
