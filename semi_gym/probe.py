@@ -147,6 +147,13 @@ class Rollout:
                            {k: v[s] for k, v in self.flags.items()})
         return part(slice(0, t), slice(0, t + 1)), part(slice(t, None), slice(t, None))
 
+    def starts(self) -> np.ndarray:
+        """``(T + 1, B)``: whether ``obs[t]`` is an episode's first observation (the rollout's first is)."""
+        is_start = np.zeros((self.valid.shape[0] + 1, self.valid.shape[1]), bool)
+        is_start[0] = True
+        is_start[1:] = ~self.valid  # a fake (reset) step returns the next episode's first observation
+        return is_start
+
     def stacked(self, k: int) -> Rollout:
         """Each observation as its episode's last ``k`` observations, oldest first (``(T + 1, B, k, ...)``).
 
@@ -154,9 +161,7 @@ class Rollout:
         ``gymnasium.wrappers.FrameStackObservation(env, k, padding_type="reset")`` does.
         """
         t_len, b = self.valid.shape[0] + 1, self.valid.shape[1]
-        is_start = np.zeros((t_len, b), bool)
-        is_start[0] = True
-        is_start[1:] = ~self.valid  # a fake (reset) step returns the next episode's first observation
+        is_start = self.starts()
         start = np.maximum.accumulate(np.where(is_start, np.arange(t_len)[:, None], 0), axis=0)
         times = np.maximum(np.arange(t_len)[:, None, None] - np.arange(k - 1, -1, -1)[None, None, :], start[:, :, None])
         envs = np.arange(b)[None, :, None]
@@ -164,11 +169,18 @@ class Rollout:
         return Rollout(obs, self.actions, self.valid, self.flags)
 
     def transitions(self) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """The valid transitions as flat batches: ``(obs, actions, next_obs, flags)``."""
+        """The valid transitions as flat batches in time order: ``(obs, actions, next_obs, flags)``."""
         t, b = np.nonzero(self.valid)
         obs = {k: v[t, b] for k, v in self.obs.items()}
         nxt = {k: v[t + 1, b] for k, v in self.obs.items()}
         return obs, self.actions[t, b], nxt, {k: v[t, b] for k, v in self.flags.items()}
+
+    def episodes(self) -> Any:
+        """The :meth:`transitions`' episodes (:class:`semi_reward.Episodes`): env ``b`` is stream ``b``."""
+        from semi_reward import Episodes
+
+        t, b = np.nonzero(self.valid)
+        return Episodes(b, self.starts()[t, b])
 
 
 def fetch_scripted_action(env: Any, rng: np.random.Generator, phase: np.ndarray) -> np.ndarray:
@@ -364,22 +376,27 @@ def _train_online(reward: Any, train: Rollout, num_envs: int) -> float:
     from semi_reward.wrappers.common import RewardMixer
 
     mixer = RewardMixer(reward, num_envs)
+    starts = train.starts()
     start = time.perf_counter()
     for t in range(train.actions.shape[0]):
         obs = {k: v[t] for k, v in train.obs.items()}
         nxt = {k: v[t + 1] for k, v in train.obs.items()}
-        mixer(obs, train.actions[t], nxt, train.valid[t])
+        mixer(obs, train.actions[t], nxt, train.valid[t], starts[t])
     return time.perf_counter() - start
 
 
 def _score_heldout(reward: Any, obs: Mapping[str, np.ndarray], actions: np.ndarray, nxt: Mapping[str, np.ndarray],
-                   chunk: int = 256) -> dict[str, np.ndarray]:
-    """The frozen reward's components on flat batches of transitions, in chunks."""
+                   episodes: Any = None, chunk: int = 256) -> dict[str, np.ndarray]:
+    """The frozen reward's components on flat batches of transitions in time order, in chunks
+    (an episodic reward's memory runs on through them, each env's from the segment's start)."""
+    from semi_reward.rewards.combined import score_part
+
     n = len(actions)
     parts: dict[str, list[np.ndarray]] = {}
     for s in range(0, n, chunk):
         sl = slice(s, min(n, s + chunk))
-        out = reward.score({k: v[sl] for k, v in obs.items()}, actions[sl], {k: v[sl] for k, v in nxt.items()})
+        out = score_part(reward, {k: v[sl] for k, v in obs.items()}, actions[sl], {k: v[sl] for k, v in nxt.items()},
+                         None if episodes is None else episodes.take(sl))
         for k, v in out.items():
             parts.setdefault(k, []).append(v)
     return {k: np.concatenate(v) for k, v in parts.items()}
@@ -432,7 +449,7 @@ def probe_one(config: ProbeConfig, spec: str, seed: int, train: Rollout, heldout
     train_s = _train_online(reward, train, config.num_envs)
     start = time.perf_counter()
     obs, actions, nxt, flags = heldout.transitions()
-    scores = _score_heldout(reward, obs, actions, nxt)
+    scores = _score_heldout(reward, obs, actions, nxt, heldout.episodes())
     score_s = time.perf_counter() - start
     audio = next((k for k, kind in (env_meta.get("modalities") or {}).items() if kind == "audio"), None)
     sounds = None

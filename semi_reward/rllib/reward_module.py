@@ -29,6 +29,9 @@ and the env runner drops Gymnasium's ``NEXT_STEP`` autoreset step), so every sco
 real. The connector runs before PPO's ``AddOneTsToEpisodesAndTruncate``: the bootstrap timestep
 that piece appends afterwards gets reward 0 and is masked out of the loss.
 
+An episodic reward (E3B, RIDE, NGU: :mod:`semi_reward.episodes`) gets the episodes' ids as its
+streams; a chunk whose ``t_started`` is 0 begins its episode, a later chunk goes on with it.
+
 One deviation from the wrappers: they keep one intrinsic return per env across episodes
 (non-episodic); the Learner does not know which env an episode came from, so the return starts
 at 0 with each episode (its bias correction makes a young return count fully, see

@@ -178,7 +178,7 @@ def _interrupt_after(iterations: int, config: ExploreConfig, monkeypatch: pytest
             run_explore(config)
 
 
-@pytest.mark.parametrize("reward", ["icm", "disagreement", "rnd", "none"])
+@pytest.mark.parametrize("reward", ["icm", "disagreement", "rnd", "none", "e3b", "ngu", "pseudo-counts"])
 def test_resume_is_exact_for_every_reward_kind(tmp_path: Path, reward: str, monkeypatch) -> None:
     whole = run_explore(_config(tmp_path / "whole", reward))
     _interrupt_after(4, _config(tmp_path / "cut", reward), monkeypatch)

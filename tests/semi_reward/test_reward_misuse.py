@@ -87,7 +87,8 @@ def test_valid_mixing_still_works():
 
 
 # ----------------------------------------------------------------------------- malformed batches
-@pytest.mark.parametrize("name", ["semi", "rnd", "icm", "disagreement", "she", "noisy-agents"])
+@pytest.mark.parametrize("name", ["semi", "rnd", "icm", "disagreement", "she", "noisy-agents", "e3b", "re3", "ride",
+                                  "ngu", "pseudo-counts"])
 def test_score_checks_every_field_passed(name):
     env = grid_env()
     reward = make_reward(name, env.observation_space, env.action_space, **SMALL)

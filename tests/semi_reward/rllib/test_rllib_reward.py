@@ -140,7 +140,7 @@ def test_pi_r_is_the_lagged_policy(learner):
     assert torch.equal(next(module._lagged.pi.parameters()), next(policy.pi.parameters()))
 
 
-@pytest.mark.parametrize("reward", ["semi-pa", "rnd", "she", "noisy-agents"])
+@pytest.mark.parametrize("reward", ["semi-pa", "rnd", "she", "noisy-agents", "e3b", "re3", "ride", "ngu", "pseudo-counts"])
 def test_state_restores_the_same_rewards(reward):
     a = _config(IntrinsicRewardPPOLearner, reward=reward).build_learner()
     _run_pipeline(a, _episodes(seed=5))
@@ -161,6 +161,19 @@ def test_env_runners_get_no_reward_state(learner):
     module = learner.module[REWARD_MODULE_ID].unwrapped()
     assert module.get_state(inference_only=True) == {}
     assert module.get_state()["semi_reward_state"].nbytes > 0
+
+
+def test_an_episodic_reward_follows_rllib_episodes():
+    module = IntrinsicRewardModule(observation_space=SPACE, action_space=ACTIONS, learner_only=True,
+                                   model_config={"reward": "e3b", "reward_kwargs": {**SMALL, "feature_dim": 16}})
+    episodes = _episodes()
+    begun = []
+    memory = module.reward.memory
+    real = memory.run
+    memory.run = lambda eps, rows, begin, step: real(eps, rows, lambda i: begun.append(eps.ids[i]) or begin(i), step)
+    module.relabel(episodes)
+    assert set(memory) == {e.id_ for e in episodes}  # one stream per episode, keyed by its id
+    assert begun == [e.id_ for e in episodes]  # each begun once, at its first row (t_started == 0)
 
 
 def test_mixing_and_misuse():

@@ -380,7 +380,7 @@ def test_wrapper_nan_observation_raises_and_moves_on():
     assert_real_transitions(spy.observed)
 
 
-@pytest.mark.parametrize("spec", ["semi-pa", "rnd", "icm", "disagreement", "she", "noisy-agents"])
+@pytest.mark.parametrize("spec", ["semi-pa", "rnd", "icm", "disagreement", "she", "noisy-agents", "e3b", "ride", "ngu"])
 def test_frame_stacked_observations_below_the_wrapper(spec):
     """gymnasium's FrameStackObservation gives (K, H, W, C) images and (K, L) audio: both train."""
     import semi_envs  # noqa: F401
