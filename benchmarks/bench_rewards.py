@@ -21,7 +21,9 @@ cache and flatter them).
     minibatches of 256, rllte's schedule), where each transition's reward comes from the training
     forward pass of its minibatch, before that minibatch's gradient step (see
     :mod:`semi_reward.base`), then the per-env reward normalizers.
-* **rllte-core 1.0.1** (``rllte.xplore.reward`` RND, ICM, Disagreement): per step ``watch`` (the
+* **rllte-core 1.0.1** (``rllte.xplore.reward`` RND, ICM, Disagreement, E3B, RE3, RIDE, NGU,
+  PseudoCounts, each at its defaults; 1.0.1's NGU forgets to store its ``mrs=5.0``, which the
+  worker sets for it): per step ``watch`` (the
   API's per-step hook), then one ``compute(samples)`` per rollout on tensors shaped
   ``(n_steps, n_envs, 3, 64, 64)``, which normalizes, scores, trains one epoch in minibatches of 256
   and scales the rewards. rllte takes one Box observation, so it sees the **image only**; its
@@ -81,16 +83,28 @@ OUR_CONFIGS: dict[str, tuple[str, dict[str, Any], bool]] = {
     "rnd": ("rnd", {}, False),
     "she": ("she", {}, False),
     "noisy-agents": ("noisy-agents", {}, False),
+    "e3b": ("e3b", {}, False),
+    "re3": ("re3", {}, False),
+    "ride": ("ride", {}, False),
+    "ngu": ("ngu", {}, False),
+    "pseudo-counts": ("pseudo-counts", {}, False),
     "icm [image]": ("icm", {}, True),
     "disagreement [image]": ("disagreement", {}, True),
     "rnd [image]": ("rnd", {}, True),
     "rnd [image; p=1]": ("rnd", {"update_proportion": 1.0}, True),
+    "e3b [image]": ("e3b", {}, True),
+    "re3 [image]": ("re3", {}, True),
+    "ride [image]": ("ride", {}, True),
+    "ngu [image]": ("ngu", {}, True),
+    "pseudo-counts [image]": ("pseudo-counts", {}, True),
 }
-RLLTE_MODULES = ("RND", "ICM", "Disagreement")
+RLLTE_MODULES = ("RND", "ICM", "Disagreement", "E3B", "RE3", "RIDE", "NGU", "PseudoCounts")
 # which rllte module each of our configurations is compared with
 PEER = {"icm": "ICM", "icm-random": "ICM", "icm [image]": "ICM", "rnd": "RND", "rnd [image]": "RND",
         "rnd [image; p=1]": "RND", "disagreement": "Disagreement", "disagreement [image]": "Disagreement",
-        "semi-p": "RND", "semi-pa": "RND"}
+        "semi-p": "RND", "semi-pa": "RND",
+        **{f"{ours}{tag}": theirs for ours, theirs in (("e3b", "E3B"), ("re3", "RE3"), ("ride", "RIDE"), ("ngu", "NGU"),
+                                                       ("pseudo-counts", "PseudoCounts")) for tag in ("", " [image]")}}
 
 
 # ---------------------------------------------------------------------------------- shared data
@@ -121,7 +135,7 @@ def rllte_worker(cfg: dict[str, Any]) -> None:
     import gymnasium as gym
     import torch as th
     from gymnasium import spaces
-    from rllte.xplore.reward import ICM, RND, Disagreement
+    from rllte.xplore import reward as rllte_reward
 
     th.set_num_threads(cfg["threads"])
     size = cfg["image_size"]
@@ -140,8 +154,9 @@ def rllte_worker(cfg: dict[str, Any]) -> None:
 
     envs = gym.vector.SyncVectorEnv([TinyImageEnv for _ in range(cfg["n_envs"])])
     th.manual_seed(0)
-    modules = {"RND": RND(envs, device="cpu"), "ICM": ICM(envs, device="cpu"),
-               "Disagreement": Disagreement(envs, device="cpu")}
+    modules = {name: getattr(rllte_reward, name)(envs, device="cpu") for name in cfg["modules"]}
+    if "NGU" in modules and not hasattr(modules["NGU"], "mrs"):
+        modules["NGU"].mrs = 5.0  # rllte-core 1.0.1's NGU never stores its `mrs` argument (default 5.0)
     from importlib.metadata import version
 
     print(json.dumps({"ready": True, "version": version("rllte-core"), "torch": th.__version__}), flush=True)
@@ -299,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
     if not modes or any(m not in ("step", "rollout", "fused") for m in modes):
         p.error(f"--modes takes a comma-separated subset of step, rollout, fused; got {args.modes!r}")
     ours = {f"{label} ({mode})": Ours(label, cfg, mode) for mode in modes for label in labels}
+    peers = [m for m in RLLTE_MODULES if m in {PEER.get(label) for label in labels}]  # rllte's modules compared
     client = None
     if not args.no_rllte:
         python = find_rllte_python(args.rllte_python)
@@ -306,9 +322,9 @@ def main(argv: list[str] | None = None) -> int:
             print("rllte-core not found: pass --rllte-python (see the module docstring) or --no-rllte", file=sys.stderr)
             return 2
         print(f"starting the rllte worker ({python}) ...", flush=True)
-        client = RllteClient(python, cfg)
+        client = RllteClient(python, {**cfg, "modules": peers})
     load_before = os.getloadavg()
-    jobs = [("ours", name) for name in ours] + ([("rllte", m) for m in RLLTE_MODULES] if client else [])
+    jobs = [("ours", name) for name in ours] + ([("rllte", m) for m in peers] if client else [])
     times: dict[tuple[str, str], list[float]] = {j: [] for j in jobs}
     cpu_times: dict[tuple[str, str], list[float]] = {j: [] for j in jobs}
     obs_per_cycle = args.n_envs * args.n_steps
@@ -340,8 +356,8 @@ def main(argv: list[str] | None = None) -> int:
         row = {"side": side, "name": name, "obs_per_s_median": med, "obs_per_s_best": best,
                "obs_per_cpu_s_median": cpu_med, "seconds": times[(side, name)],
                "cpu_seconds": cpu_times[(side, name)]}
-        if side == "ours" and client is not None:
-            peer = PEER[name.rsplit(" (", 1)[0]]
+        peer = PEER.get(name.rsplit(" (", 1)[0]) if side == "ours" and client is not None else None
+        if peer is not None:  # the audio-visual peers have no rllte counterpart
             row["peer"] = f"rllte {peer}"
             row["ratio_median"] = med / rate("rllte", peer, statistics.median)
             row["ratio_best"] = best / rate("rllte", peer, min)
