@@ -246,6 +246,9 @@ class Ours:
         self.mode = mode
 
     def run(self, cycle: int) -> dict[str, Any]:
+        from semi_reward import Episodes  # here: the rllte worker runs this file without semi_reward
+        from semi_reward.rewards.combined import score_part
+
         c = self.cfg
         images, audio, actions = rollout(c["seed"], cycle, c["n_steps"], c["n_envs"], c["image_size"], c["audio_len"])
         finite = True
@@ -255,12 +258,14 @@ class Ours:
             o = {key: v[:k] for key, v in flat.items()}
             n = {key: v[c["n_envs"]:] for key, v in flat.items()}
             a = actions.reshape(-1)
+            # an episodic reward's streams are the envs, their episodes going on (rllte sees no episode end)
+            episodes = Episodes(np.tile(np.arange(c["n_envs"]), c["n_steps"]), np.zeros(k, bool))
             t0, c0 = time.perf_counter(), time.process_time()
             if self.mode == "fused":
                 totals = [(name, w, term.score_and_observe(o, a, n)[0]["total"].reshape(c["n_steps"], c["n_envs"]))
                           for name, w, term in self.reward.terms()]
             else:
-                totals = [(name, w, term.score(o, a, n)["total"].reshape(c["n_steps"], c["n_envs"]))
+                totals = [(name, w, score_part(term, o, a, n, episodes)["total"].reshape(c["n_steps"], c["n_envs"]))
                           for name, w, term in self.reward.terms()]
                 self.reward.observe(o, a, n)
             for s in range(c["n_steps"]):

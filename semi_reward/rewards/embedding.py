@@ -13,7 +13,7 @@ An episodic subclass keeps its per-episode state in ``self.memory``
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -79,8 +79,9 @@ class EmbeddingReward(IntrinsicReward):
         return loss, phi, phi_next, {"inverse_loss": loss.item()}
 
     def _fresh_features(self, obs: Mapping[str, torch.Tensor], episodes: Episodes | None, rows: int,
-                        encode=None) -> dict[int, torch.Tensor]:
-        """``{row: features of its O_t}`` for the rows whose episode state begins in this batch."""
+                        encode: Callable[[Mapping[str, torch.Tensor]], Any] | None = None) -> dict[int, Any]:
+        """``{row: encode(its O_t)}`` (default :meth:`embed`) for the rows whose episode state
+        begins in this batch, encoded in one pass."""
         fresh = self.memory.fresh_rows(episodes, rows)
         if not len(fresh):
             return {}

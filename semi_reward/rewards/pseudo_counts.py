@@ -101,9 +101,7 @@ class PseudoCounts(EmbeddingReward):
     def _score(self, obs, actions, next_obs, episodes: Episodes | None = None) -> dict[str, torch.Tensor]:
         nxt = self.codes(next_obs)
         if self.episodic:
-            fresh = self.memory.fresh_rows(episodes, len(nxt))
-            first = dict(zip(fresh.tolist(), self.codes({k: v[torch.as_tensor(fresh)] for k, v in obs.items()}),
-                             strict=True)) if len(fresh) else {}
+            first = self._fresh_features(obs, episodes, len(nxt), self.codes)
             n = self.memory.run(episodes, len(nxt), begin=lambda i: {first[i]: 1},
                                 step=lambda seen, i: count_visit(seen, nxt[i]))
         else:

@@ -95,9 +95,7 @@ class RIDE(EmbeddingReward):
     def _score(self, obs, actions, next_obs, episodes: Episodes | None = None) -> dict[str, torch.Tensor]:
         phi, phi_next = self.embed(obs), self.embed(next_obs)
         rows = phi.shape[0]
-        fresh = self.memory.fresh_rows(episodes, rows)
-        first = dict(zip(fresh.tolist(), self.codes({k: v[torch.as_tensor(fresh)] for k, v in obs.items()}), strict=True)) \
-            if len(fresh) else {}
+        first = self._fresh_features(obs, episodes, rows, self.codes)
         nxt = self.codes(next_obs)
         counts = self.memory.run(episodes, rows, begin=lambda i: {first[i]: 1},
                                  step=lambda seen, i: count_visit(seen, nxt[i]))

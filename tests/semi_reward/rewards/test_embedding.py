@@ -230,6 +230,7 @@ def test_every_family_of_ids(name, env_id):
     assert set(reward.modality_keys) == set(env.observation_space.spaces) & set(reward.modalities)
     wrapped = IntrinsicRewardWrapper(env, reward)
     wrapped.reset(seed=0)
+    wrapped.action_space.seed(0)
     totals = []
     for _ in range(10):
         _, r, term, trunc, info = wrapped.step(wrapped.action_space.sample())
@@ -237,7 +238,10 @@ def test_every_family_of_ids(name, env_id):
         totals.append(info["reward_components"]["total"])
         if term or trunc:
             wrapped.reset()
-    assert np.ptp(totals) > 0  # the reward moves with what it sees
+    if name == "pseudo-counts":  # ten new frames may well be ten new buckets: 1 / sqrt(1) each
+        assert all(0 < t <= 1 for t in totals)
+    else:
+        assert np.ptp(totals) > 0  # the reward moves with what it sees
     if reward.learned and reward.gradient_steps:
         assert reward.num_updates >= 1
     env.close()
