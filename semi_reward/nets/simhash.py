@@ -7,6 +7,7 @@
   other keys pooled along their last axis; all keys concatenated.
 * :class:`SimHash`: ``sgn(A g)`` with a fixed Gaussian ``A`` of ``bits`` rows, packed into one
   ``int64`` code per row. Nearby ``g`` share a code; ``bits`` sets how near ("granularity").
+* :func:`count_visit`: one more visit of a code in a table of counts.
 
 Example:
     >>> import numpy as np, torch
@@ -35,7 +36,7 @@ from torch import nn
 from semi_reward.modalities import image_layout
 from semi_reward.nets.running_stats import ModalityNormalizer
 
-__all__ = ["ObservationVector", "SimHash"]
+__all__ = ["ObservationVector", "SimHash", "count_visit"]
 
 
 class ObservationVector(nn.Module):
@@ -109,3 +110,15 @@ class SimHash(nn.Module):
         """``(B,)`` int64 codes of ``(B, in_dim)`` vectors."""
         signs = (x.float() @ self.projection.T) > 0
         return (signs.long() * self.weights).sum(dim=1)
+
+
+def count_visit(counts: dict[int, int], code: int) -> int:
+    """Add one visit of ``code`` to ``counts``; return its count with this visit.
+
+    Example:
+        >>> table = {}
+        >>> [count_visit(table, c) for c in (7, 7, 3)]
+        [1, 2, 1]
+    """
+    counts[code] = counts.get(code, 0) + 1
+    return counts[code]

@@ -42,9 +42,8 @@ import torch
 from gymnasium import spaces
 
 from semi_reward.episodes import Episodes
-from semi_reward.nets.simhash import ObservationVector, SimHash
+from semi_reward.nets.simhash import ObservationVector, SimHash, count_visit
 from semi_reward.rewards.embedding import EmbeddingReward
-from semi_reward.rewards.ride import count_visit
 from semi_reward.validation import require_int
 
 __all__ = ["PseudoCounts", "FEATURES"]

@@ -44,17 +44,11 @@ from gymnasium import spaces
 
 from semi_reward.episodes import Episodes
 from semi_reward.nets.layers import mlp
-from semi_reward.nets.simhash import ObservationVector, SimHash
+from semi_reward.nets.simhash import ObservationVector, SimHash, count_visit
 from semi_reward.rewards.embedding import EmbeddingReward
 from semi_reward.validation import require_int
 
 __all__ = ["RIDE"]
-
-
-def count_visit(counts: dict[int, int], code: int) -> int:
-    """Add one visit of ``code`` to ``counts``; return its count with this visit."""
-    counts[code] = counts.get(code, 0) + 1
-    return counts[code]
 
 
 class RIDE(EmbeddingReward):
