@@ -58,7 +58,7 @@ from torch import nn
 
 from semi_reward.action_codec import ActionCodec
 from semi_reward.buffer import ReplayBuffer
-from semi_reward.devices import bf16_native, resolve_device
+from semi_reward.devices import bf16_native, resolve_device, to_device
 from semi_reward.episodes import Episodes, check_episodes
 from semi_reward.modalities import resolve_modalities
 from semi_reward.saved_state import SavedState
@@ -256,7 +256,7 @@ class IntrinsicReward(SavedState, abc.ABC):
 
     def _to_device(self, obs, actions, next_obs):
         o = None if obs is None else to_tensor_dict(obs, self.device)
-        a = None if actions is None else torch.as_tensor(actions, device=self.device)
+        a = None if actions is None else to_device(actions, self.device)
         n = None if next_obs is None else to_tensor_dict(next_obs, self.device)
         return o, a, n
 
@@ -448,7 +448,7 @@ class IntrinsicReward(SavedState, abc.ABC):
         for step in range(steps):
             idx = self.buffer.sample_indices(self.batch_size) if rows is None else batches[step]
             batch = self.buffer.get(idx)
-            tb = {f: (to_tensor_dict(v, self.device) if isinstance(v, dict) else torch.as_tensor(v, device=self.device))
+            tb = {f: (to_tensor_dict(v, self.device) if isinstance(v, dict) else to_device(v, self.device))
                   for f, v in batch.items()}
             loss, metrics = self._loss(tb) if loss_fn is None else loss_fn(tb, idx)
             if not torch.isfinite(loss):

@@ -41,6 +41,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from semi_reward.devices import to_device
+
 __all__ = [
     "validate_observations",
     "validate_actions",
@@ -224,5 +226,6 @@ def validate_actions(actions, action_space: spaces.Space, batch_size: int) -> np
 
 
 def to_tensor_dict(obs: Mapping[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
-    """``{key: array}`` -> ``{key: tensor}`` on ``device`` (no copy on CPU when possible)."""
-    return {k: torch.as_tensor(v, device=device) for k, v in obs.items()}
+    """``{key: array}`` -> ``{key: tensor}`` on ``device`` (no copy on CPU when possible; pinned,
+    asynchronous copies to a GPU: :func:`semi_reward.devices.to_device`)."""
+    return {k: to_device(v, device) for k, v in obs.items()}
