@@ -110,11 +110,6 @@ class VecIntrinsicReward(MixerAPI, VecEnvWrapper):
         self._last_obs = copy_obs(obs, type(self).__name__)
         self._starts = np.zeros(self.num_envs, dtype=bool) if starts is None else np.asarray(starts, dtype=bool).copy()
 
-    @property
-    def episode_starts(self) -> np.ndarray:
-        """Whether each env's next ``O_t`` is its episode's first observation (saved by checkpoints)."""
-        return self._starts.copy()
-
     def step_async(self, actions: np.ndarray) -> None:
         self._check_open()
         self._actions = np.array(actions, copy=True)
