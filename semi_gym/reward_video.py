@@ -109,7 +109,12 @@ def play_and_score(env: gym.Env, reward: Any, policy: Callable[[dict[str, np.nda
             break
     n = len(actions)
     stacked = {k: np.stack([o[k] for o in observations]) for k in observations[0]}
-    scores = reward.score({k: v[:-1] for k, v in stacked.items()}, np.stack(actions), {k: v[1:] for k, v in stacked.items()})
+    from semi_reward import Episodes
+    from semi_reward.rewards.combined import score_part
+
+    one_episode = Episodes(np.zeros(n, np.int64), np.arange(n) == 0)  # an episodic reward's memory runs over it
+    scores = score_part(reward, {k: v[:-1] for k, v in stacked.items()}, np.stack(actions),
+                        {k: v[1:] for k, v in stacked.items()}, one_episode)
     if "audio" in stacked:
         audio, rate = [_audio_window(o["audio"], channels) for o in observations], env_sample_rate(env)
     else:  # silence of a frame's length: 1,024 samples at 16 kHz, 15.6 frames a second
