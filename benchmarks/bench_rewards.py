@@ -246,7 +246,8 @@ class Ours:
         self.mode = mode
 
     def run(self, cycle: int) -> dict[str, Any]:
-        from semi_reward import Episodes  # here: the rllte worker runs this file without semi_reward
+        # imported here: the rllte worker runs this file without semi_reward
+        from semi_reward import Episodes
         from semi_reward.rewards.combined import score_part
 
         c = self.cfg

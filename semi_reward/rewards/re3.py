@@ -14,7 +14,8 @@ Neighbours are searched (``neighbours=``)
 * ``"batch"``: among the other rows of the scored batch, the paper's form for on-policy updates
   (rllte-core's), meaningful for rollouts scored at once.
 
-Nothing trains: the reward is cheap and fixed, its scores change only as the buffer fills.
+Nothing trains: the encoder stays as initialised, and the scores change only as the bank of
+neighbours fills and turns over.
 Multisensory: one random encoder per modality, fused by their mean
 (:class:`semi_reward.rewards.embedding.EmbeddingReward`).
 
@@ -36,7 +37,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
 import torch
 from gymnasium import spaces
 
@@ -145,5 +145,5 @@ class RE3(EmbeddingReward):
     @property
     def metrics(self) -> dict[str, float]:
         m = super().metrics
-        m[f"{self.name}/neighbour_bank"] = float(np.int64(self._bank.shape[0]))
+        m[f"{self.name}/neighbour_bank"] = float(self._bank.shape[0])
         return m
