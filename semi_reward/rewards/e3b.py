@@ -14,8 +14,8 @@ Choices where the paper is silent or ours differ:
 
 * ``ridge=0.1`` (the paper's lambda) and the inverse-dynamics loss as in ICM
   (:meth:`semi_reward.validation.ActionCodec.imitation_loss`); no forward model, as in E3B;
-* the episode's first observation ``O_0`` enters ``C`` before the first step is scored (the paper
-  scores every observation including the first; our transitions reward ``O_{t+1}``);
+* the episode's first observation ``O_0`` enters ``C`` before the first step is scored: our
+  transitions reward ``O_{t+1}``, so ``O_0`` is seen but never scored;
 * the embeddings in ``C`` come from the encoder as it was when each was seen (as in the paper's
   online agent); multisensory: one encoder per modality, fused by their mean
   (:class:`semi_reward.rewards.embedding.EmbeddingReward`).
