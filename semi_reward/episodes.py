@@ -38,7 +38,7 @@ Example:
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Callable, Hashable, Iterable, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -159,5 +159,5 @@ class EpisodicMemory:
     def __len__(self) -> int:
         return len(self.states)
 
-    def __iter__(self) -> Iterable[Hashable]:
+    def __iter__(self) -> Iterator[Hashable]:
         return iter(self.states)
