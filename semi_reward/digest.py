@@ -11,8 +11,10 @@ Two streams of one modality (two observations' images, or their audio windows) a
 So exact silence equals exact silence, one game sound equals itself wherever it plays, and a frame
 equals the frame of an identical state. The test is an exact comparison of 64-bit digests: each
 stream's quantised values ``q`` are hashed to ``sum_d q[d] * w[d] mod 2**64`` with fixed random
-odd weights ``w`` (numpy ``uint64`` arithmetic wraps, so the digest is exact and the same on every
-machine); two different streams share a digest with probability about ``2**-64``.
+odd weights ``w`` (``uint64`` arithmetic wraps, so the digest is exact and the same on every
+machine); two different streams share a digest with probability about ``2**-64``. One compiled pass
+quantises, weighs and sums each row (numba: about 20x numpy's cast-multiply-sum on a 64x64 RGB
+batch, which wrote two 8-byte temporaries per pixel), with numpy's results bit for bit.
 
 Example:
     >>> import numpy as np
@@ -33,6 +35,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from semi_reward.validation import usable_bounds
 
@@ -77,13 +80,32 @@ class StreamDigest:
         x = np.asarray(values).reshape(len(values), -1)
         step = self._step[key]
         if step is None:
-            q = x.astype(np.int64).view(np.uint64)
-        else:
-            q = np.rint((x.astype(np.float64) - self._offset[key]) / step).astype(np.int64).view(np.uint64)
-        with np.errstate(over="ignore"):
-            return (q * self._weights[key]).sum(axis=1, dtype=np.uint64).view(np.int64)
+            return _integer_digests(x, self._weights[key]).view(np.int64)
+        return _float_digests(x, self._weights[key], self._offset[key], step).view(np.int64)
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         """``(B, M)`` digests of a batch ``{key: (B, ...)}`` (numpy arrays or CPU tensors)."""
         cols = [self.stream(k, np.asarray(obs[k])) for k in self.keys]
         return np.stack(cols, axis=1)
+
+
+@njit(cache=True, nogil=True)
+def _integer_digests(x: np.ndarray, weights: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    out = np.zeros(x.shape[0], np.uint64)
+    for i in range(x.shape[0]):
+        acc = np.uint64(0)
+        for j in range(x.shape[1]):
+            acc += np.uint64(np.int64(x[i, j])) * weights[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _float_digests(x: np.ndarray, weights: np.ndarray, offset: float, step: float) -> np.ndarray:  # pragma: no cover
+    out = np.zeros(x.shape[0], np.uint64)
+    for i in range(x.shape[0]):
+        acc = np.uint64(0)
+        for j in range(x.shape[1]):
+            acc += np.uint64(np.int64(np.rint((np.float64(x[i, j]) - offset) / step))) * weights[j]
+        out[i] = acc
+    return out
