@@ -94,11 +94,13 @@ def iteration_parts(repeats: int, reward: str = "semi-pa") -> list[dict[str, Any
     from stable_baselines3.common.env_util import make_vec_env
 
     import semi_envs  # noqa: F401
+    from semi_gym.allocator import reuse_freed_memory
     from semi_gym.policies import BoundedMeanPolicy
     from semi_reward import make_reward
     from semi_reward.modalities import resolve_modalities
     from semi_reward.sb3 import lagged_policy_fn, multimodal_policy_kwargs
 
+    reuse_freed_memory()  # as the commands run
     venv = make_vec_env(ENV, n_envs=N_ENVS, seed=0)
     modalities = resolve_modalities(venv.observation_space, metadata=venv.get_attr("metadata", [0])[0])
     model = PPO(BoundedMeanPolicy, venv, n_steps=N_STEPS, batch_size=BATCH, n_epochs=EPOCHS, seed=0, device="cpu",
@@ -217,7 +219,10 @@ def main(argv: list[str] | None = None) -> int:
     ENV = args.env
     import torch
 
+    from semi_gym.allocator import reuse_freed_memory
+
     torch.set_num_threads(1)
+    reuse_freed_memory()  # as the commands run
     peak = matmul_gflops(args.repeats)
     parts = iteration_parts(args.repeats)
     print(f"matmul 1024x1024 fp32: {peak:.1f} GFLOP/s")

@@ -71,6 +71,7 @@ from typing import Any
 
 import numpy as np
 
+from semi_gym.allocator import reuse_freed_memory
 from semi_gym.cli import json_object
 from semi_gym.outputs import replaced, write_csv, write_text
 
@@ -474,6 +475,7 @@ def run_probe(config: ProbeConfig, echo: Any = print) -> dict[str, Any]:
 
     config.validate()
     torch.set_num_threads(config.num_threads)
+    reuse_freed_memory()
     out = config.out_dir
     probe = gym.make(config.env, **config.env_kwargs)
     if config.frame_stack > 1:

@@ -41,6 +41,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from semi_gym.allocator import reuse_freed_memory
 from semi_gym.envs import check_env_kwargs, checked_make, register_ids
 from semi_gym.outputs import plot_curve, write_csv, write_text
 from semi_gym.ray_cluster import cluster_resources, init_local_ray, join_ray, ray_address
@@ -83,6 +84,7 @@ def make_env(env_config: Mapping[str, Any]) -> gym.Env:
     import torch
 
     torch.set_num_threads(int(env_config.get("threads", 1)))  # env runners share the machine's cores
+    reuse_freed_memory()
     env_id = str(env_config["env_id"])
     register_ids(env_id)
     env = gym.make(env_id, **dict(env_config.get("env_kwargs") or {}))
@@ -287,6 +289,7 @@ def run(config: ExploreConfig) -> ExploreResult:
         raise ValueError("--vec is an SB3 option; with --backend rllib the env runners are the processes. "
                          "Fix: drop --vec and set --num-env-runners N.")
     torch.set_num_threads(config.threads)
+    reuse_freed_memory()
     echo = make_echo(config)
     obs_space, act_space, meta = probe_env(config)
     runners, per_runner, rollout = runner_layout(config)

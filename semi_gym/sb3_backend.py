@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from semi_gym.allocator import reuse_freed_memory
 from semi_gym.envs import checked_make, env_metadata, make_vec_env
 from semi_gym.outputs import plot_curve, replaced, write_csv, write_text
 from semi_gym.run_config import (
@@ -85,6 +86,7 @@ def run(config: ExploreConfig) -> ExploreResult:
     from semi_reward.sb3.rollout import ScoreRolloutCallback
 
     torch.set_num_threads(config.threads)
+    reuse_freed_memory()
     echo = make_echo(config)
     out = config.out_dir()
     settings = dataclasses.asdict(config)
