@@ -152,8 +152,13 @@ class ConvEncoder(nn.Module):
             x = F.interpolate(x, size=self.resize, mode="area")
         return x
 
+    def pooled(self, h: torch.Tensor) -> torch.Tensor:
+        """The convolutions' output pooled to 4 x 4: as it is where it has that size already (64 px
+        inputs), since a 1 x 1 average is the identity and its backward pass cost a few ms a batch."""
+        return h if tuple(h.shape[-2:]) == (4, 4) else self.pool(h)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = self.pool(self.convs(self.preprocess(x)))
+        h = self.pooled(self.convs(self.preprocess(x)))
         return self.head(h.flatten(1))
 
 
@@ -322,4 +327,5 @@ class WhitenedEncoder(nn.Module):
         if self._channels_last:  # keep the fast conv layout of ConvEncoder
             h = h.contiguous(memory_format=torch.channels_last)
         enc = self.encoder
-        return enc.head(enc.pool(enc.convs(h)).flatten(1))
+        pooled = enc.pooled(enc.convs(h)) if isinstance(enc, ConvEncoder) else enc.pool(enc.convs(h))
+        return enc.head(pooled.flatten(1))
