@@ -13,12 +13,14 @@ isolation (best of ``--repeats``, one torch thread) on real observations of the 
 
 For each: milliseconds per call and per sample, FLOPs per call (``torch.utils.flop_counter``:
 convolutions and matmuls, forward and backward) and the achieved GFLOP/s as a share of a
-1024 x 1024 fp32 matmul measured in the same run: how far each part is from the arithmetic limit.
-Then the reward's cost per transition (scoring plus its share of training at the schedule) as its
+1024 x 1024 fp32 matmul measured in the same run: how far each part is from the arithmetic limit;
+and its page faults and system time per call (``--malloc default`` measures them without the
+commands' :func:`semi_gym.allocator.reuse_freed_memory`). Then the reward's cost per transition (scoring plus its share of training at the schedule) as its
 work grows: modalities (2, 3, 4: image, depth, audio, vector), image size (64, 84, 128) and the
 scoring batch (1 to 64 envs), as a table and a log-log plot.
 
     python benchmarks/bench_passes.py                 # writes results/bench_passes.json and .png
+    python benchmarks/bench_passes.py --malloc default --out benchmarks/results/bench_passes_malloc_default.json
 """
 
 from __future__ import annotations
@@ -49,6 +51,17 @@ def best_time(fn: Callable[[], Any], repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t)
     return min(times)
+
+
+def faults_and_system_ms(fn: Callable[[], Any], calls: int = 3) -> tuple[float, float]:
+    """Minor page faults and milliseconds of system time per call of ``fn`` (warm)."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_SELF)
+    for _ in range(calls):
+        fn()
+    after = resource.getrusage(resource.RUSAGE_SELF)
+    return (after.ru_minflt - before.ru_minflt) / calls, 1e3 * (after.ru_stime - before.ru_stime) / calls
 
 
 def flops(fn: Callable[[], Any]) -> float:
@@ -88,7 +101,7 @@ def rollout_obs(n: int, seed: int = 0) -> tuple[dict, np.ndarray, dict]:
     return stack(rows), np.stack(acts), stack(nxt)
 
 
-def iteration_parts(repeats: int, reward: str = "semi-pa") -> list[dict[str, Any]]:
+def iteration_parts(repeats: int, reward: str = "semi-pa", reuse_memory: bool = True) -> list[dict[str, Any]]:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -100,7 +113,8 @@ def iteration_parts(repeats: int, reward: str = "semi-pa") -> list[dict[str, Any
     from semi_reward.modalities import resolve_modalities
     from semi_reward.sb3 import lagged_policy_fn, multimodal_policy_kwargs
 
-    reuse_freed_memory()  # as the commands run
+    if reuse_memory:
+        reuse_freed_memory()  # as the commands run
     venv = make_vec_env(ENV, n_envs=N_ENVS, seed=0)
     modalities = resolve_modalities(venv.observation_space, metadata=venv.get_attr("metadata", [0])[0])
     model = PPO(BoundedMeanPolicy, venv, n_steps=N_STEPS, batch_size=BATCH, n_epochs=EPOCHS, seed=0, device="cpu",
@@ -145,11 +159,13 @@ def iteration_parts(repeats: int, reward: str = "semi-pa") -> list[dict[str, Any
     parts = []
     for name, call in (("act", act), ("ppo", ppo), ("score", score), ("pi_r", pi_r), ("train", train)):
         t = best_time(call, repeats)
+        faults, system_ms = faults_and_system_ms(call)
         f = flops(call)
         parts.append({"part": name, "calls_per_iteration": per_iteration[name], "samples_per_call": samples[name],
                       "ms_per_call": round(1e3 * t, 3), "ms_per_sample": round(1e3 * t / samples[name], 4),
                       "s_per_iteration": round(t * per_iteration[name], 3), "gflop_per_call": round(f / 1e9, 4),
-                      "gflops": round(f / t / 1e9, 2)})
+                      "gflops": round(f / t / 1e9, 2), "page_faults_per_call": round(faults),
+                      "system_ms_per_call": round(system_ms, 2)})
     venv.close()
     return parts
 
@@ -215,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--env", default="SEMI/FetchPush-RGBD-v0", help="a Dict-observation env id (the iteration's passes run on it)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", default="benchmarks/results/bench_passes.json")
+    p.add_argument("--malloc", choices=("reuse", "default"), default="reuse",
+                   help="reuse: keep freed memory on the heap, as the commands do (semi_gym.allocator); "
+                        "default: glibc's own settings, to measure what that saves")
     args = p.parse_args(argv)
     ENV = args.env
     import torch
@@ -222,17 +241,18 @@ def main(argv: list[str] | None = None) -> int:
     from semi_gym.allocator import reuse_freed_memory
 
     torch.set_num_threads(1)
-    reuse_freed_memory()  # as the commands run
+    if args.malloc == "reuse":
+        reuse_freed_memory()  # as the commands run
     peak = matmul_gflops(args.repeats)
-    parts = iteration_parts(args.repeats)
+    parts = iteration_parts(args.repeats, reuse_memory=args.malloc == "reuse")
     print(f"matmul 1024x1024 fp32: {peak:.1f} GFLOP/s")
     print(f"{'part':>6} {'calls/it':>8} {'batch':>5} {'ms/call':>8} {'ms/sample':>9} {'s/it':>6} {'GFLOP/call':>10} "
-          f"{'GFLOP/s':>7} {'of matmul':>9}")
+          f"{'GFLOP/s':>7} {'of matmul':>9} {'faults':>7} {'sys ms':>6}")
     for r in parts:
         r["share_of_matmul"] = round(r["gflops"] / peak, 3)
         print(f"{r['part']:>6} {r['calls_per_iteration']:>8} {r['samples_per_call']:>5} {r['ms_per_call']:>8.2f} "
               f"{r['ms_per_sample']:>9.4f} {r['s_per_iteration']:>6.2f} {r['gflop_per_call']:>10.4f} "
-              f"{r['gflops']:>7.1f} {r['share_of_matmul']:>9.0%}")
+              f"{r['gflops']:>7.1f} {r['share_of_matmul']:>9.0%} {r['page_faults_per_call']:>7} {r['system_ms_per_call']:>6.1f}")
     scaling = [reward_cost(m, 64, 4, args.repeats) for m in (2, 3, 4)]
     scaling += [reward_cost(2, s, 4, args.repeats) for s in (84, 128)]
     scaling += [reward_cost(2, 64, e, args.repeats) for e in (1, 2, 8, 16, 32, 64)]
@@ -241,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['modalities']:>10} {r['side']:>4} {r['envs']:>4} {r['score_ms']:>8.3f} {r['train_ms']:>8.3f} {r['total_ms']:>8.3f}")
     png = str(args.out).removesuffix(".json") + ".png"
     plot(scaling, png)
-    write_result(args.out, {"command": command("bench_passes.py", argv), "env": ENV, "matmul_gflops": round(peak, 1),
+    write_result(args.out, {"command": command("bench_passes.py", argv), "env": ENV, "malloc": args.malloc,
+                            "matmul_gflops": round(peak, 1),
                             "iteration": parts, "scaling": scaling, "plot": png, "machine": machine()})
     return 0
 
