@@ -120,9 +120,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.env} {name}: {v:.1f} env steps/s (best of {args.rounds})")
     print(f"floor (PPO alone + the reward's scoring {parts['score']:.2f} s + training {parts['train']:.2f} s per "
           f"iteration of {iteration}): {floor:.1f} env steps/s; {args.reward} end to end is {floor / ours:.2f}x the floor's time")
+    # the same ratios within each round (its own PPO alone and baseline run): what the load's drift
+    # between rounds does to the best-of figures
+    rounds = range(args.rounds)
+    rate = lambda name, k: runs[name][k]["steps_per_s"]  # noqa: E731
+    per_round = {"over_floor": [round((iteration / (iteration / rate("this tree: none", k) + parts["score"] + parts["train"]))
+                                      / rate(f"this tree: {args.reward}", k), 3) for k in rounds]}
     if args.baseline:
         payload["speedup_over_baseline"] = round(ours / best[f"{args.baseline}: {args.reward}"], 3)
+        per_round["speedup_over_baseline"] = [round(rate(f"this tree: {args.reward}", k) / rate(f"{args.baseline}: {args.reward}", k), 3)
+                                              for k in rounds]
         print(f"speed-up over {args.baseline}: {payload['speedup_over_baseline']:.2f}x")
+    payload["per_round"] = per_round
+    for key, values in per_round.items():
+        print(f"per round, {key.replace('_', ' ')}: " + ", ".join(f"{v:.2f}x" for v in values))
     write_result(args.out, payload)
     return 0
 
