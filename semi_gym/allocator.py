@@ -6,10 +6,10 @@ blocks with ``mmap`` and gives them back to the kernel when they are freed, so e
 fresh pages: about 10,000 page faults and 25-35 ms of system time in one 200 ms SEMI training step
 on the project machine (``benchmarks/RESULTS.md``, "The training loop"). Two ``mallopt`` settings
 make glibc keep freed blocks on its heap and reuse them: next to no faults once the heap has grown
-to a step's peak, the
-same numbers (only where the memory comes from changes), and about the same peak memory (a
-2,048-step ``semi-explore`` run of SEMI(PA) on FetchPush-RGBD: 1,263 MB against 1,237 MB). The commands call :func:`reuse_freed_memory`
-once at start-up; it does nothing where the C library is not glibc.
+to a step's peak, the same numbers (only where the memory comes from changes), and about the same
+peak memory (a 2,048-step ``semi-explore`` run of SEMI(PA) on FetchPush-RGBD: 1,263 MB against
+1,237 MB). The commands call :func:`reuse_freed_memory` once at start-up; it does nothing where the
+C library is not glibc.
 
 Example:
     >>> from semi_gym.allocator import reuse_freed_memory
