@@ -16,8 +16,9 @@ convolutions and matmuls, forward and backward) and the achieved GFLOP/s as a sh
 1024 x 1024 fp32 matmul measured in the same run: how far each part is from the arithmetic limit;
 and its page faults and system time per call (``--malloc default`` measures them without the
 commands' :func:`semi_gym.allocator.reuse_freed_memory`). Then the reward's cost per transition
-(scoring plus its share of training at the schedule) as its work grows: modalities (2, 3, 4: image, depth, audio, vector), image size (64, 84, 128) and the
-scoring batch (1 to 64 envs), as a table and a log-log plot.
+(scoring plus its share of training at the schedule) as its work grows: modalities (2, 3, 4:
+image, depth, audio, vector), image size (64, 84, 128) and the scoring batch (1 to 64 envs), as a
+table and a log-log plot.
 
     python benchmarks/bench_passes.py                 # writes results/bench_passes.json and .png
     python benchmarks/bench_passes.py --malloc default --out benchmarks/results/bench_passes_malloc_default.json
