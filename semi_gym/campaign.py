@@ -30,7 +30,8 @@ campaign stopped early still compares all methods. ``--jobs N`` runs N at once, 
 process with one torch/BLAS thread, and prints one line per run per iteration, prefixed by the run.
 
 The report (``report.md``, ``summary.csv``, ``runs.csv`` with every run's progress rows, and a PNG
-per group and env with the mean over seeds and a +-1 std band) is written after the runs, or alone
+per group and env with the mean over seeds and a +-1 std band; runs of 32 iterations or more as a trailing
+mean over 8 iterations, weighted by episodes) is written after the runs, or alone
 with ``--report-only``. Its figures, per group, env and reward, over the finished seeds:
 
 * **final**: the exploration metric (interaction rate for Fetch, extrinsic return for games)
@@ -418,8 +419,9 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
         lines += [f"## {group}: `{env}`", "",
                   f"| reward | seeds | {metric} (final) | convergence iteration | mean over training | alignment accuracy | SEMI r^p (raw, mean) | wall time per run |",
                   "|---|---|---|---|---|---|---|---|"]
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for reward in rewards:
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        window = 1
+        for index, reward in enumerate(rewards):
             runs = done.get((group, env, reward), [])
             sums = [summarize_run(rows, metric) for _, rows, _ in runs]  # from the rows: today's definitions
             acc = [s.get("alignment_accuracy", math.nan) for s in sums]
@@ -442,13 +444,14 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
                                  "final_std": float(np.std(_finite(s["final"] for s in sums), ddof=1))
                                  if len(_finite(s["final"] for s in sums)) > 1 else math.nan})
             if runs:
-                _plot_band(ax, runs, metric, reward)
+                window = max(window, _plot_band(ax, runs, metric, reward, index))
         ax.set_xlabel("environment steps")
         ax.set_ylabel(metric.replace("_", " "))
-        ax.set_title(f"{env} ({group}): mean over seeds, band ±1 std")
+        smoothing = f", trailing mean over {window} iterations" if window > 1 else ""
+        ax.set_title(f"{env} ({group}): mean over seeds{smoothing}, band ±1 std", fontsize="medium")
         ax.grid(alpha=0.3)
         if ax.lines:
-            ax.legend(fontsize="small", ncol=2)
+            ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
         if not any(np.isfinite(line.get_ydata()).any() for line in ax.lines):
             # no episode ended in any run (a short one): say so instead of an empty frame around 0
             ax.set_ylim(0, 1)
@@ -497,17 +500,50 @@ def _stats_section(group: str, env: str, runs: Mapping[str, list[tuple[int, list
     return [f"### Statistics: {group}, `{env}`", "", *stats_lines(stats, metric)]
 
 
-def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]], metric: str, label: str) -> None:
+#: runs of at least this many iterations are plotted as a trailing mean over ``_SMOOTH`` iterations: one
+#: iteration's value rests on its few finished episodes (12 a Fetch iteration), too noisy to read
+_SMOOTH, _SMOOTH_FROM = 8, 32
+
+
+def smoothed(values: np.ndarray, weights: np.ndarray, window: int) -> np.ndarray:
+    """Trailing weighted mean of ``values`` over ``window`` entries (weights: episodes per iteration).
+
+    An entry with no weight (no episode ended) counts for nothing; a window with none at all is nan.
+
+    Example:
+        >>> smoothed(np.array([1.0, np.nan, 3.0, 5.0]), np.array([1.0, 0.0, 1.0, 2.0]), 2)
+        array([1.        , 1.        , 3.        , 4.33333333])
+    """
+    w = np.where(np.isfinite(values), np.nan_to_num(weights, nan=0.0), 0.0)
+    sums = np.cumsum(np.concatenate([[0.0], np.where(w > 0, values, 0.0) * w]))
+    counts = np.cumsum(np.concatenate([[0.0], w]))
+    lo = np.maximum(np.arange(len(values)) + 1 - window, 0)
+    hi = np.arange(len(values)) + 1
+    total = counts[hi] - counts[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, (sums[hi] - sums[lo]) / total, np.nan)
+
+
+def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]], metric: str, label: str,
+               index: int) -> int:
+    """Plot the mean over seeds with a +-1 std band; return the smoothing window it used (1: none)."""
     n = min(len(rows) for _, rows, _ in runs)
+    window = _SMOOTH if n >= _SMOOTH_FROM else 1
     steps = np.array([runs[0][1][i]["timesteps"] for i in range(n)])
-    values = np.array([[rows[i].get(metric, math.nan) for i in range(n)] for _, rows, _ in runs], dtype=float)
+    values = np.array([smoothed(np.array([rows[i].get(metric, math.nan) for i in range(n)], float),
+                                np.array([rows[i].get("episodes", 1.0) for i in range(n)], float), window)
+                       for _, rows, _ in runs])
     with warnings.catch_warnings():  # an iteration in which no episode ended in any seed is nan
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(values, axis=0)
         std = np.nanstd(values, axis=0)
-    (line,) = ax.plot(steps, mean, marker="o", markersize=2, label=f"{label} ({len(runs)})")
+    marker = {"marker": "o", "markersize": 2} if window == 1 else {"linewidth": 1.2}
+    # ten colours, then the same ten dashed: a row past the tenth keeps a look of its own
+    (line,) = ax.plot(steps, mean, label=f"{label} ({len(runs)})", color=f"C{index % 10}",
+                      linestyle="-" if index < 10 else "--", **marker)
     if len(runs) > 1:
-        ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.15, linewidth=0)
+    return window
 
 
 # -- CLI -------------------------------------------------------------------------------------

@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 import torch
 from _run_files import run_policy, run_rows
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from semi_gym.campaign import QUICK, load_campaign, main, summarize_run
+from semi_gym.campaign import QUICK, load_campaign, main, smoothed, summarize_run
 from semi_gym.explore import ExploreConfig, run_explore
 
 REPO = Path(__file__).resolve().parents[2]
@@ -335,3 +337,18 @@ def test_a_run_without_a_finished_episode_still_reports_its_reward():
              "semi/alignment_chance": 0.05, "reward/perceptual": 5.0}] * 2
     summary = summarize_run(rows, "extrinsic_return")
     assert math.isnan(summary["final"]) and summary["alignment_accuracy"] == 0.3 and summary["perceptual"] == 5.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.one_of(st.floats(0, 1), st.just(math.nan)), st.integers(0, 12)), min_size=1, max_size=40),
+       st.integers(1, 10))
+def test_smoothed_curve_is_the_episode_weighted_trailing_mean(points: list[tuple[float, int]], window: int) -> None:
+    values = np.array([v for v, _ in points])
+    episodes = np.array([float(e) for _, e in points])
+    got = smoothed(values, episodes, window)
+    for i in range(len(points)):
+        part = [(v, e) for v, e in points[max(0, i + 1 - window):i + 1] if e > 0 and not math.isnan(v)]
+        if not part:
+            assert math.isnan(got[i])
+        else:
+            assert got[i] == pytest.approx(sum(v * e for v, e in part) / sum(e for _, e in part), abs=1e-9)
