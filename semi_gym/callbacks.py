@@ -94,9 +94,13 @@ class EpisodeTally:
             "episodes": int(n_eps),
             "interaction_rate": float(np.mean(self._ep_touched)) if touched else math.nan,
             "extrinsic_return": float(np.mean(self._ep_returns)) if self._ep_returns else math.nan,
+            # the spread of the iteration's episodes: with the mean and the count, the report's
+            # interval over all episodes is exact without keeping every episode
+            "extrinsic_return_sd": float(np.std(self._ep_returns)) if self._ep_returns else math.nan,
         }
         if self._ep_scores:
             row["score"] = float(np.mean(self._ep_scores))
+            row["score_sd"] = float(np.std(self._ep_scores))
         self._ep_touched.clear()
         self._ep_returns.clear()
         self._ep_scores.clear()

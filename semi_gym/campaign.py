@@ -481,10 +481,16 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
 def _stats_section(group: str, env: str, runs: Mapping[str, list[tuple[int, list[dict[str, float]], Any]]], metric: str,
                    all_stats: dict[str, Any]) -> list[str]:
     """The group's statistics (:mod:`semi_gym.campaign_stats`) as report lines; kept in ``all_stats``."""
-    finished_runs = {rw: [{"rate": np.array([r.get(metric, math.nan) for r in rows], float),
-                           "episodes": np.array([r.get("episodes", math.nan) for r in rows], float)
-                           if metric == "interaction_rate" else None} for _, rows, _ in seeds]
-                     for rw, seeds in runs.items() if seeds}
+    def series(rows: list[dict[str, float]]) -> dict[str, np.ndarray | None]:
+        # a score is weighted by its episodes, with its interval over them, where the rows give each
+        # iteration's spread (``<metric>_sd``); older rows without it keep their iterations' plain mean
+        spread = metric != "interaction_rate" and all(f"{metric}_sd" in r for r in rows)
+        weighted = metric == "interaction_rate" or spread
+        return {"rate": np.array([r.get(metric, math.nan) for r in rows], float),
+                "episodes": np.array([r.get("episodes", math.nan) for r in rows], float) if weighted else None,
+                "sd": np.array([r.get(f"{metric}_sd", math.nan) for r in rows], float) if spread else None}
+
+    finished_runs = {rw: [series(rows) for _, rows, _ in seeds] for rw, seeds in runs.items() if seeds}
     if len(finished_runs) < 2:
         return []
     reference = "semi-pa" if "semi-pa" in finished_runs else next(iter(finished_runs))

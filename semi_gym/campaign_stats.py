@@ -3,11 +3,12 @@
 improvement) and ``scipy.stats`` (Welch's t-test, binomial intervals, the noncentral t for power).
 
 For each row (a reward) of a group and env, over its seeds, on two scores per run: the metric over
-all iterations and over the last quarter (for the interaction rate, weighted by the episodes that
-ended in each iteration, since a rate is a share of episodes):
+all iterations and over the last quarter (weighted by the episodes that ended in each iteration
+where a run gives them: the interaction rate is a share of episodes, a score a mean over episodes):
 
 * mean, IQM and std over seeds, with a 95 % stratified-bootstrap CI of the IQM over seeds, and a
-  95 % Wilson interval over episodes (all seeds' episodes pooled) for the interaction rate;
+  95 % interval over episodes (all seeds' episodes pooled): Wilson's for the interaction rate, and
+  Student's t for a per-episode score whose runs give each iteration's spread (``sd``);
 * against the reference row (SEMI(PA) by default): the difference of the means with Welch's 95 % CI
   and two-sided p-value, rliable's probability of improvement P(reference > row) with its CI, and the
   seeds per row that a two-sided Welch test at alpha 0.05 would need for 80 % power at the gap and
@@ -100,7 +101,8 @@ def settling_window(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]]) -> t
 def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], reference: str = "semi-pa",
                    reps: int = 2000, seed: int = 0) -> dict[str, Any]:
     """Statistics of one group and env: ``runs`` maps each row (reward) to its seeds' runs, each
-    ``{"rate": per-iteration metric, "episodes": per-iteration episode counts or None}``.
+    ``{"rate": per-iteration metric, "episodes": per-iteration episode counts or None}``, and for a
+    per-episode score (not a share) ``"sd"``: the std of each iteration's episodes (ddof 0).
 
     Returns ``{"rows": {row: {"all"|"last_quarter": {...}}}, "versus": {row: {...}}, "settling_window": k}``.
     """
@@ -123,10 +125,9 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
                 point, interval = rly.get_interval_estimates({name: values[:, None]}, metrics.aggregate_iqm, reps=reps)
                 row["iqm"] = float(np.ravel(point[name])[0])
                 row["iqm_ci"] = [float(v) for v in np.ravel(interval[name])]
-            touched, episodes = _episode_counts(runs[name], part)
+            episodes, interval = _episode_interval(runs[name], part)
             if episodes:
-                ci = stats.binomtest(touched, episodes).proportion_ci(0.95, method="wilson")
-                row["episodes"], row["episode_ci"] = int(episodes), [float(ci.low), float(ci.high)]
+                row["episodes"], row["episode_ci"] = episodes, interval
             out["rows"][name][part] = row
     if reference not in scores:
         return out
@@ -152,17 +153,36 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
     return out
 
 
-def _episode_counts(seeds: Sequence[Mapping[str, np.ndarray]], part: str) -> tuple[int, int]:
-    touched = episodes = 0
+def _episode_interval(seeds: Sequence[Mapping[str, np.ndarray]], part: str) -> tuple[int, list[float] | None]:
+    """All seeds' episodes of the part pooled: their number and the 95 % interval of their mean
+    (Wilson's for a share, Student's t from the iterations' means and spreads for a score)."""
+    from scipy import stats
+
+    counts, means, sds = [], [], []
     for r in seeds:
         if r.get("episodes") is None:
-            return 0, 0
-        rate, eps = np.asarray(r["rate"], float), np.asarray(r["episodes"], float)
+            return 0, None
+        rate = np.asarray(r["rate"], float)
         sl = slice(len(rate) - max(1, len(rate) // 4), len(rate)) if part == "last_quarter" else slice(None)
-        ok = np.isfinite(rate[sl])
-        touched += int(round(float(np.sum(rate[sl][ok] * eps[sl][ok]))))
-        episodes += int(np.sum(eps[sl][ok]))
-    return touched, episodes
+        eps = np.asarray(r["episodes"], float)[sl]
+        sd = np.asarray(r["sd"], float)[sl] if r.get("sd") is not None else np.zeros_like(eps)
+        ok = np.isfinite(rate[sl]) & (eps > 0)
+        if r.get("sd") is not None:
+            ok &= np.isfinite(sd)
+        counts.append(eps[ok]), means.append(rate[sl][ok]), sds.append(sd[ok])
+    n, m, sd = (np.concatenate(v) for v in (counts, means, sds))
+    total = int(round(float(n.sum())))
+    if total == 0:
+        return 0, None
+    if all(r.get("sd") is None for r in seeds):  # a share of episodes
+        ci = stats.binomtest(int(round(float(np.sum(m * n)))), total).proportion_ci(0.95, method="wilson")
+        return total, [float(ci.low), float(ci.high)]
+    if any(r.get("sd") is None for r in seeds) or total < 2:
+        return total, None
+    mean = float(np.sum(m * n) / total)
+    var = float(np.sum(n * (sd**2 + (m - mean) ** 2)) / (total - 1))  # the pooled episodes' sample variance
+    half = float(stats.t.ppf(0.975, total - 1) * math.sqrt(var / total))
+    return total, [mean - half, mean + half]
 
 
 def _ci(values: Sequence[float] | None) -> str:
@@ -174,8 +194,8 @@ def stats_lines(stats: Mapping[str, Any], metric: str) -> list[str]:
     ref = stats["reference"]
     lines = [f"Per row, over seeds: mean, IQM with its 95 % stratified-bootstrap CI (rliable, "
              f"{stats['bootstrap_reps']} resamples), std; over episodes: the Wilson 95 % interval of all seeds' "
-             f"episodes pooled. `{metric}` over all iterations / over the last quarter.", "",
-             "| reward | seeds | mean | IQM [95 % CI] | std | episodes: rate [95 % CI] |", "|---|---:|---|---|---|---|"]
+             f"episodes pooled (Wilson for a share, t for a score). `{metric}` over all iterations / over the last quarter.", "",
+             "| reward | seeds | mean | IQM [95 % CI] | std | over episodes [95 % CI] |", "|---|---:|---|---|---|---|"]
     for name, parts in stats["rows"].items():
         cells = []
         for key in ("mean", "iqm", "std"):

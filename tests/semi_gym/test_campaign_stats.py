@@ -82,3 +82,29 @@ def test_a_report_without_rliable_says_so_instead_of_failing(monkeypatch):
     rows = [{"interaction_rate": 0.2, "episodes": 4.0}] * 8
     lines = _stats_section("g", "env", {"a": [(0, rows, {})], "b": [(0, rows, {})]}, "interaction_rate", {})
     assert len(lines) == 2 and "need rliable, which could not be imported" in lines[0] and "semi-gym[stats]" in lines[0]
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.lists(st.lists(st.floats(0, 5000, allow_subnormal=False), max_size=4), min_size=4, max_size=12),
+                min_size=1, max_size=3))
+def test_a_scores_interval_over_episodes_is_the_t_interval_of_the_pooled_episodes(seeds):
+    # each seed's iterations hold the scores of the episodes that ended in them; the runs give only
+    # each iteration's mean, count and spread, as progress.csv does
+    from scipy import stats as sps
+
+    def run(iterations: list[list[float]]) -> dict[str, np.ndarray]:
+        return {"rate": np.array([np.mean(it) if it else math.nan for it in iterations]),
+                "episodes": np.array([float(len(it)) for it in iterations]),
+                "sd": np.array([np.std(it) if it else math.nan for it in iterations])}
+
+    stats = campaign_stats({"a": [run(s) for s in seeds], "b": [run(s) for s in seeds]}, reference="a", reps=50)
+    for part in ("all", "last_quarter"):
+        pooled = [x for s in seeds for it in (s if part == "all" else s[len(s) - max(1, len(s) // 4):]) for x in it]
+        row = stats["rows"]["b"][part]
+        if len(pooled) < 2:
+            assert row.get("episode_ci") is None
+            continue
+        assert row["episodes"] == len(pooled)
+        sem = np.std(pooled, ddof=1) / math.sqrt(len(pooled))
+        low, high = sps.t.interval(0.95, len(pooled) - 1, loc=np.mean(pooled), scale=sem) if sem > 0 else (np.mean(pooled),) * 2
+        assert row["episode_ci"] == pytest.approx([low, high], rel=1e-6, abs=1e-6)
