@@ -193,7 +193,7 @@ def stats_lines(stats: Mapping[str, Any], metric: str) -> list[str]:
     """The statistics as Markdown tables (the campaign report's section)."""
     ref = stats["reference"]
     lines = [f"Per row, over seeds: mean, IQM with its 95 % stratified-bootstrap CI (rliable, "
-             f"{stats['bootstrap_reps']} resamples), std; over episodes: the Wilson 95 % interval of all seeds' "
+             f"{stats['bootstrap_reps']} resamples), std; over episodes: the 95 % interval of all seeds' "
              f"episodes pooled (Wilson for a share, t for a score). `{metric}` over all iterations / over the last quarter.", "",
              "| reward | seeds | mean | IQM [95 % CI] | std | over episodes [95 % CI] |", "|---|---:|---|---|---|---|"]
     for name, parts in stats["rows"].items():
