@@ -466,7 +466,11 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
         plt.close(fig)
         files[f"png:{group}:{env}"] = png
         lines += ["", f"![{group} {env}]({png.name})", ""]
-        lines += _stats_section(group, env, {rw: done.get((group, env, rw), []) for rw in rewards}, metric, all_stats)
+        profile = root / f"profile_{slug(group)}_{slug(env)}.png"
+        lines += _stats_section(group, env, {rw: done.get((group, env, rw), []) for rw in rewards}, metric, all_stats,
+                                profile)
+        if profile.exists():
+            files[f"profile:{group}:{env}"] = profile
     if all_stats:
         files["stats"] = root / "stats.json"
         write_text(files["stats"], json.dumps(all_stats, indent=2, default=float) + "\n")
@@ -479,8 +483,9 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
 
 
 def _stats_section(group: str, env: str, runs: Mapping[str, list[tuple[int, list[dict[str, float]], Any]]], metric: str,
-                   all_stats: dict[str, Any]) -> list[str]:
-    """The group's statistics (:mod:`semi_gym.campaign_stats`) as report lines; kept in ``all_stats``."""
+                   all_stats: dict[str, Any], profile_png: Path) -> list[str]:
+    """The group's statistics (:mod:`semi_gym.campaign_stats`) as report lines, kept in ``all_stats``, and
+    its rows' performance profiles plotted to ``profile_png``."""
     def series(rows: list[dict[str, float]]) -> dict[str, np.ndarray | None]:
         # a score is weighted by its episodes, with its interval over them, where the rows give each
         # iteration's spread (``<metric>_sd``); older rows without it keep their iterations' plain mean
@@ -503,7 +508,36 @@ def _stats_section(group: str, env: str, runs: Mapping[str, list[tuple[int, list
 
     stats = campaign_stats(finished_runs, reference=reference)
     all_stats[f"{group}/{env}"] = stats
-    return [f"### Statistics: {group}, `{env}`", "", *stats_lines(stats, metric)]
+    _plot_profiles(stats["profiles"], list(runs), metric, f"{env} ({group})", profile_png)
+    return [f"### Statistics: {group}, `{env}`", "", *stats_lines(stats, metric),
+            f"Performance profiles (rliable): the share of a row's seeds whose {metric} is above tau, with its 95 % "
+            "bootstrap CI.", "", f"![{group} {env}: performance profiles]({profile_png.name})", ""]
+
+
+def _plot_profiles(profiles: Mapping[str, Any], order: Sequence[str], metric: str, title: str, png: Path) -> None:
+    """Each row's performance profile, over all iterations and over the last quarter, coloured as in the curves."""
+    import matplotlib.pyplot as plt  # the report set the Agg backend
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, (part, label) in zip(axes, (("all", "over all iterations"), ("last_quarter", "over the last quarter")), strict=True):
+        prof = profiles[part]
+        for name, row in prof["rows"].items():
+            index = order.index(name)
+            style = {"color": f"C{index % 10}", "linestyle": "-" if index < 10 else "--"}
+            ax.step(prof["tau"], row["fraction"], where="post", label=name, linewidth=1.2, **style)
+            ax.fill_between(prof["tau"], row["ci"][0], row["ci"][1], step="post", color=style["color"], alpha=0.1,
+                            linewidth=0)
+        ax.set_xlabel(f"{metric.replace('_', ' ')} {label} (tau)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("share of seeds above tau")
+    axes[0].set_ylim(-0.02, 1.02)
+    if axes[1].lines:
+        axes[1].legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.suptitle(f"{title}: performance profiles, band 95 % bootstrap CI", fontsize="medium")
+    fig.tight_layout()
+    with replaced(png) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)
 
 
 #: runs of at least this many iterations are plotted as a trailing mean over ``_SMOOTH`` iterations: one

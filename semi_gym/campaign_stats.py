@@ -1,6 +1,7 @@
 """The statistics of a campaign's table, with the field's own tools: rliable (Agarwal et al., NeurIPS
 2021: interquartile mean with stratified bootstrap confidence intervals, probability of
-improvement) and ``scipy.stats`` (Welch's t-test, binomial intervals, the noncentral t for power).
+improvement, performance profiles) and ``scipy.stats`` (Welch's t-test, binomial intervals, the
+noncentral t for power).
 
 For each row (a reward) of a group and env, over its seeds, on two scores per run: the metric over
 all iterations and over the last quarter (weighted by the episodes that ended in each iteration
@@ -14,7 +15,9 @@ where a run gives them: the interaction rate is a share of episodes, a score a m
   seeds per row that a two-sided Welch test at alpha 0.05 would need for 80 % power at the gap and
   spreads seen (``-`` where the gap is 0 or a spread unknown);
 * the rank order's settling window: the first window of 8 iterations after which the order of the
-  rows' means over seeds (per window) never changes again.
+  rows' means over seeds (per window) never changes again;
+* each row's performance profile (rliable): the share of its runs whose score is above a threshold
+  tau, over a grid of taus spanning every run's score, with a 95 % bootstrap CI per tau.
 
 Example:
     >>> import numpy as np
@@ -37,10 +40,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WINDOW", "campaign_stats", "run_scores", "seeds_for_power", "settling_window", "stats_lines"]
+__all__ = ["PROFILE_POINTS", "WINDOW", "campaign_stats", "performance_profiles", "run_scores", "seeds_for_power",
+           "settling_window", "stats_lines"]
 
 #: iterations per window of the rank order's settling point
 WINDOW = 8
+#: thresholds on a performance profile's grid
+PROFILE_POINTS = 101
 
 
 def run_scores(rate: np.ndarray, episodes: np.ndarray | None) -> dict[str, float]:
@@ -104,7 +110,8 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
     ``{"rate": per-iteration metric, "episodes": per-iteration episode counts or None}``, and for a
     per-episode score (not a share) ``"sd"``: the std of each iteration's episodes (ddof 0).
 
-    Returns ``{"rows": {row: {"all"|"last_quarter": {...}}}, "versus": {row: {...}}, "settling_window": k}``.
+    Returns ``{"rows": {row: {"all"|"last_quarter": {...}}}, "versus": {row: {...}}, "settling_window": k,
+    "profiles": {"all"|"last_quarter": ...}}`` (profiles: :func:`performance_profiles`).
     """
     from rliable import library as rly
     from rliable import metrics
@@ -115,6 +122,8 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
                            "reference": reference, "bootstrap_reps": reps}
     scores = {name: {part: np.array([run_scores(r["rate"], r.get("episodes"))[part] for r in seeds])
                      for part in ("all", "last_quarter")} for name, seeds in runs.items() if seeds}
+    out["profiles"] = {part: performance_profiles({name: parts[part] for name, parts in scores.items()}, reps=reps)
+                       for part in ("all", "last_quarter")}
     for name, parts in scores.items():
         out["rows"][name] = {}
         for part, values in parts.items():
@@ -151,6 +160,35 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
                 entry["probability_of_improvement_ci"] = [float(v) for v in np.ravel(interval["poi"])]
             out["versus"][name][part] = entry
     return out
+
+
+def performance_profiles(scores: Mapping[str, Sequence[float]], reps: int = 2000,
+                         points: int = PROFILE_POINTS) -> dict[str, Any]:
+    """rliable's run-score distributions: per row, the share of its runs scoring above each tau.
+
+    The taus span every row's runs (lowest to highest score), so each profile falls from 1 to 0
+    across the grid; the CI is rliable's percentile bootstrap over the row's runs (non-finite
+    scores are left out; a row without one is left out).
+
+    Example:
+        >>> prof = performance_profiles({"a": [0.1, 0.3, 0.5], "b": [0.2, 0.2, 0.25]}, reps=100, points=7)
+        >>> [round(t, 2) for t in prof["tau"]]
+        [0.1, 0.17, 0.23, 0.3, 0.37, 0.43, 0.5]
+        >>> [round(v, 2) for v in prof["rows"]["a"]["fraction"]]
+        [0.67, 0.67, 0.67, 0.33, 0.33, 0.33, 0.0]
+    """
+    from rliable import library as rly
+
+    finite = {name: np.asarray(v, float)[np.isfinite(np.asarray(v, float))] for name, v in scores.items()}
+    finite = {name: v for name, v in finite.items() if len(v)}
+    if not finite:
+        return {"tau": [], "rows": {}}
+    every = np.concatenate(list(finite.values()))
+    taus = np.linspace(every.min(), every.max(), points if every.max() > every.min() else 1)
+    fraction, ci = rly.create_performance_profile({n: v[:, None] for n, v in finite.items()}, taus, reps=reps)
+    return {"tau": [float(t) for t in taus],
+            "rows": {n: {"fraction": [float(f) for f in fraction[n]],
+                         "ci": [[float(c) for c in bound] for bound in ci[n]]} for n in finite}}
 
 
 def _episode_interval(seeds: Sequence[Mapping[str, np.ndarray]], part: str) -> tuple[int, list[float] | None]:

@@ -107,7 +107,7 @@ def test_quick_campaign_writes_the_tables_and_a_rerun_skips_finished_runs(tmp_pa
     out = tmp_path / "out"
     assert main([str(path), "--quick", "--out", str(out), "--jobs", "2"]) == 0
     for name in ("report.md", "summary.csv", "runs.csv", "curves_intrinsic_SEMI-Paddle-AV-v0.png",
-                 "curves_extrinsic_SEMI-Paddle-AV-v0.png"):
+                 "curves_extrinsic_SEMI-Paddle-AV-v0.png", "profile_intrinsic_SEMI-Paddle-AV-v0.png"):
         assert (out / name).stat().st_size > 0, name
     report = (out / "report.md").read_text()
     assert "| semi-pa | 1 |" in report and "| random | 1 |" in report and "| none | 1 |" in report

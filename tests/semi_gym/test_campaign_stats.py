@@ -13,6 +13,7 @@ pytest.importorskip("rliable")
 
 from semi_gym.campaign_stats import (  # noqa: E402
     campaign_stats,
+    performance_profiles,
     run_scores,
     seeds_for_power,
     settling_window,
@@ -73,15 +74,17 @@ def test_the_rank_order_settles_where_the_rows_stop_crossing():
     assert settling_window({"a": _runs([[0.5] * 7])}) is None
 
 
-def test_a_report_without_rliable_says_so_instead_of_failing(monkeypatch):
+def test_a_report_without_rliable_says_so_instead_of_failing(monkeypatch, tmp_path):
     import sys
 
     from semi_gym.campaign import _stats_section
 
     monkeypatch.setitem(sys.modules, "rliable.library", None)  # an import that fails
     rows = [{"interaction_rate": 0.2, "episodes": 4.0}] * 8
-    lines = _stats_section("g", "env", {"a": [(0, rows, {})], "b": [(0, rows, {})]}, "interaction_rate", {})
+    lines = _stats_section("g", "env", {"a": [(0, rows, {})], "b": [(0, rows, {})]}, "interaction_rate", {},
+                           tmp_path / "profile.png")
     assert len(lines) == 2 and "need rliable, which could not be imported" in lines[0] and "semi-gym[stats]" in lines[0]
+    assert not (tmp_path / "profile.png").exists()
 
 
 @settings(max_examples=30, deadline=None)
@@ -108,3 +111,25 @@ def test_a_scores_interval_over_episodes_is_the_t_interval_of_the_pooled_episode
         sem = np.std(pooled, ddof=1) / math.sqrt(len(pooled))
         low, high = sps.t.interval(0.95, len(pooled) - 1, loc=np.mean(pooled), scale=sem) if sem > 0 else (np.mean(pooled),) * 2
         assert row["episode_ci"] == pytest.approx([low, high], rel=1e-6, abs=1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.dictionaries(st.sampled_from(["a", "b", "c"]),
+                       st.lists(st.floats(-100, 100, allow_subnormal=False), min_size=1, max_size=6), min_size=1))
+def test_a_performance_profile_is_each_rows_share_of_runs_above_tau(scores):
+    prof = performance_profiles(scores, reps=50, points=11)
+    every = [x for v in scores.values() for x in v]
+    assert prof["tau"][0] == min(every) and prof["tau"][-1] == pytest.approx(max(every))
+    for name, values in scores.items():
+        row = prof["rows"][name]
+        expected = [np.mean(np.asarray(values) > tau) for tau in prof["tau"]]
+        assert row["fraction"] == pytest.approx(expected)
+        assert row["fraction"][-1] == 0.0  # nothing is above the highest run
+        assert all(lo <= f + 1e-9 and f <= hi + 1e-9 for lo, f, hi in zip(row["ci"][0], row["fraction"], row["ci"][1], strict=True))
+
+
+def test_the_campaign_stats_carry_both_windows_profiles_and_skip_rows_without_a_score():
+    stats = campaign_stats({"a": _runs([[0.3] * 8, [0.5] * 8]), "b": _runs([[math.nan] * 8])}, reference="a", reps=50)
+    for part in ("all", "last_quarter"):
+        assert set(stats["profiles"][part]["rows"]) == {"a"}
+        assert stats["profiles"][part]["rows"]["a"]["fraction"][0] == 0.5  # one of two seeds above the lowest
