@@ -420,7 +420,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
                   f"| reward | seeds | {metric} (final) | convergence iteration | mean over training | alignment accuracy | SEMI r^p (raw, mean) | wall time per run |",
                   "|---|---|---|---|---|---|---|---|"]
         fig, ax = plt.subplots(figsize=(9, 4.5))
-        window = 1
+        window = smoothing_window([rows for rw in rewards for _, rows, _ in done.get((group, env, rw), [])])
         for index, reward in enumerate(rewards):
             runs = done.get((group, env, reward), [])
             sums = [summarize_run(rows, metric) for _, rows, _ in runs]  # from the rows: today's definitions
@@ -444,7 +444,7 @@ def report(campaign: Campaign, echo: Any = print) -> dict[str, Path]:
                                  "final_std": float(np.std(_finite(s["final"] for s in sums), ddof=1))
                                  if len(_finite(s["final"] for s in sums)) > 1 else math.nan})
             if runs:
-                window = max(window, _plot_band(ax, runs, metric, reward, index))
+                _plot_band(ax, runs, metric, reward, index, window)
         ax.set_xlabel("environment steps")
         ax.set_ylabel(metric.replace("_", " "))
         smoothing = f", trailing mean over {window} iterations" if window > 1 else ""
@@ -540,9 +540,31 @@ def _plot_profiles(profiles: Mapping[str, Any], order: Sequence[str], metric: st
     plt.close(fig)
 
 
-#: runs of at least this many iterations are plotted as a trailing mean over ``_SMOOTH`` iterations: one
-#: iteration's value rests on its few finished episodes (12 a Fetch iteration), too noisy to read
-_SMOOTH, _SMOOTH_FROM = 8, 32
+#: runs of at least ``_SMOOTH_FROM`` iterations are plotted as a trailing mean over at least ``_SMOOTH``
+#: iterations, and over enough of them to hold ``_SMOOTH_EPISODES`` episodes on average: one iteration's
+#: value rests on its few finished episodes (12 a Fetch iteration, about 1 an Atari one), too noisy to read
+_SMOOTH, _SMOOTH_FROM, _SMOOTH_EPISODES = 8, 32, 24
+
+
+def smoothing_window(runs: Sequence[Sequence[Mapping[str, float]]]) -> int:
+    """Iterations in the curves' trailing mean for these runs' progress rows (1: no smoothing).
+
+    At least 8 for runs of 32 iterations or more, and enough to hold 24 finished episodes at the
+    runs' mean episodes per iteration, but never more than a quarter of the shortest run.
+
+    Example:
+        >>> smoothing_window([[{"episodes": 12.0}] * 128]), smoothing_window([[{"episodes": 0.9}] * 196])
+        (8, 27)
+        >>> smoothing_window([[{"episodes": 12.0}] * 16])
+        1
+    """
+    n = min((len(rows) for rows in runs), default=0)
+    if n < _SMOOTH_FROM:
+        return 1
+    counts = [r.get("episodes", math.nan) for rows in runs for r in rows]
+    per_iteration = float(np.nanmean(counts)) if _finite(counts) else math.nan
+    wanted = math.ceil(_SMOOTH_EPISODES / per_iteration) if per_iteration > 0 else _SMOOTH
+    return int(min(max(_SMOOTH, wanted), n // 4))
 
 
 def smoothed(values: np.ndarray, weights: np.ndarray, window: int) -> np.ndarray:
@@ -565,10 +587,9 @@ def smoothed(values: np.ndarray, weights: np.ndarray, window: int) -> np.ndarray
 
 
 def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]], metric: str, label: str,
-               index: int) -> int:
-    """Plot the mean over seeds with a +-1 std band; return the smoothing window it used (1: none)."""
+               index: int, window: int) -> None:
+    """Plot the mean over seeds of a trailing mean over ``window`` iterations, with a +-1 std band."""
     n = min(len(rows) for _, rows, _ in runs)
-    window = _SMOOTH if n >= _SMOOTH_FROM else 1
     steps = np.array([runs[0][1][i]["timesteps"] for i in range(n)])
     values = np.array([smoothed(np.array([rows[i].get(metric, math.nan) for i in range(n)], float),
                                 np.array([rows[i].get("episodes", 1.0) for i in range(n)], float), window)
@@ -583,7 +604,6 @@ def _plot_band(ax: Any, runs: Sequence[tuple[int, list[dict[str, float]], Any]],
                       linestyle="-" if index < 10 else "--", **marker)
     if len(runs) > 1:
         ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.15, linewidth=0)
-    return window
 
 
 # -- CLI -------------------------------------------------------------------------------------

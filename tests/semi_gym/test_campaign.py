@@ -19,7 +19,7 @@ from _run_files import run_policy, run_rows
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semi_gym.campaign import QUICK, load_campaign, main, smoothed, summarize_run
+from semi_gym.campaign import QUICK, load_campaign, main, smoothed, smoothing_window, summarize_run
 from semi_gym.explore import ExploreConfig, run_explore
 
 REPO = Path(__file__).resolve().parents[2]
@@ -352,3 +352,15 @@ def test_smoothed_curve_is_the_episode_weighted_trailing_mean(points: list[tuple
             assert math.isnan(got[i])
         else:
             assert got[i] == pytest.approx(sum(v * e for v, e in part) / sum(e for _, e in part), abs=1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 400), st.floats(0.05, 40.0))
+def test_the_curves_window_holds_enough_episodes_within_a_quarter_of_the_run(n: int, per_iteration: float) -> None:
+    window = smoothing_window([[{"episodes": per_iteration}] * n])
+    if n < 32:
+        assert window == 1
+        return
+    assert 8 <= window <= max(8, n // 4) and window <= n // 4
+    assert window * per_iteration >= 24 - 1e-9 or window == n // 4  # enough episodes, unless the run is too short
+    assert window == 8 or (window - 1) * per_iteration < 24 + 1e-9 or window == n // 4  # and no more than needed
