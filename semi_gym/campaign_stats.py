@@ -122,8 +122,6 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
                            "reference": reference, "bootstrap_reps": reps}
     scores = {name: {part: np.array([run_scores(r["rate"], r.get("episodes"))[part] for r in seeds])
                      for part in ("all", "last_quarter")} for name, seeds in runs.items() if seeds}
-    out["profiles"] = {part: performance_profiles({name: parts[part] for name, parts in scores.items()}, reps=reps)
-                       for part in ("all", "last_quarter")}
     for name, parts in scores.items():
         out["rows"][name] = {}
         for part, values in parts.items():
@@ -138,9 +136,7 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
             if episodes:
                 row["episodes"], row["episode_ci"] = episodes, interval
             out["rows"][name][part] = row
-    if reference not in scores:
-        return out
-    for name in scores:
+    for name in (scores if reference in scores else ()):
         if name == reference:
             continue
         out["versus"][name] = {}
@@ -159,6 +155,9 @@ def campaign_stats(runs: Mapping[str, Sequence[Mapping[str, np.ndarray]]], refer
                 entry["probability_of_improvement"] = float(np.ravel(point["poi"])[0])
                 entry["probability_of_improvement_ci"] = [float(v) for v in np.ravel(interval["poi"])]
             out["versus"][name][part] = entry
+    # last: the profiles draw from the same global generator, and must not shift the bootstraps above
+    out["profiles"] = {part: performance_profiles({name: parts[part] for name, parts in scores.items()}, reps=reps)
+                       for part in ("all", "last_quarter")}
     return out
 
 
