@@ -45,6 +45,8 @@ CAMPAIGN: dict[str, list[str]] = {
     "FetchPush-RGBDA": ["--env", "SEMI/FetchPush-RGBDA-v0", "--scripted", "0.3"],
     "FetchPush-RGBD-scripted0.3": ["--env", "SEMI/FetchPush-RGBD-v0", "--scripted", "0.3"],
     **{g: ["--env", f"SEMI/{g}-AV-v0"] for g in GAMES},
+    # the Atari campaign's games, ALE frames with the console's sound
+    **{f"{g}-ALE": ["--env", f"SEMI/{g}-ALE-AV-v0"] for g in ("MsPacman", "Alien")},
     **{f"{g}-incongruity0.2": ["--env", f"SEMI/{g}-AV-v0", "--env-kwargs", '{"incongruity": 0.2}']
        for g in GAMES if g != "Paddle"},
     "Paddle-dropout0.2": ["--env", "SEMI/Paddle-AV-v0", "--env-kwargs", '{"sound_dropout": 0.2}'],
